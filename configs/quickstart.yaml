@@ -1,0 +1,55 @@
+# foldlab quickstart: the embedded default, on a CPU, in minutes.
+#   foldlab fit --config configs/quickstart.yaml
+# 1. synthesises the default dataset into data/synth-default when it is missing (`foldlab synth`),
+# 2. trains a small TCN embedding on it (time-contrastive triplets, semi-hard mining),
+# 3. scores the test split against the experts with the paper's aligner and fusion
+#    (runs/quickstart/evaluation/: metrics.json, report.md, progress_<demo>.png).
+seed_everything: 0
+plugins: []                       # plugin files or folders, imported before this file is parsed
+evaluate_after_fit: true
+evaluate_args:
+  aligner: {name: progress_dtw, max_step: 10}
+  fusion: {name: paper}
+trainer:
+  accelerator: cpu
+  devices: 1
+  max_steps: 1200
+  val_check_interval: 200         # validate every 200 steps (the sampler's epochs are long)
+  check_val_every_n_epoch: null
+  log_every_n_steps: 10
+  default_root_dir: runs/quickstart
+  logger:
+    - class_path: lightning.pytorch.loggers.CSVLogger
+      init_args: {save_dir: runs/quickstart, name: csv}
+    - class_path: foldlab.loggers.WandbLogger      # offline unless WANDB_MODE=online
+      init_args: {save_dir: runs/quickstart, project: foldlab, name: quickstart}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint    # the best embedding on validation
+      init_args:
+        dirpath: runs/quickstart/checkpoints
+        filename: best-{step}
+        monitor: val/frac_pos_closer
+        mode: max
+        save_top_k: 1
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint    # last.ckpt every 100 steps: a killed run resumes
+      init_args:                                                 #   with --ckpt_path last
+        dirpath: runs/quickstart/checkpoints
+        every_n_train_steps: 100
+        save_top_k: 0
+        save_last: true
+model:
+  backbone: {name: small_cnn}
+  embedding_dim: 32
+  miner: {name: semi_hard}
+  margin: 0.2
+  eps_seconds: 1.0
+  lr: 1.0e-3
+data:
+  root: data/synth-default
+  synthesize: default             # generate the dataset when root is missing
+  image_size: 64
+  demos_per_batch: 4
+  steps_per_demo: 8               # batch = 4 demos x 8 time steps x 3 cameras = 96 images
+  batches_per_epoch: 1000
+  val_batches: 10
+  num_workers: 0

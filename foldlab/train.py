@@ -1,0 +1,150 @@
+"""Training runs through LightningCLI: `foldlab fit|validate|test|predict --config FILE` and `build_cli(dict)`.
+
+Everything LightningCLI users know works unchanged (``--config``, ``--print_config``, ``--ckpt_path``,
+``class_path``/``init_args``, ``trainer.strategy: ddp``, ``trainer.devices``, ``trainer.num_nodes``). foldlab adds:
+
+* a top-level ``plugins:`` list (plugin files or folders), imported *before* the config is parsed, so the
+  registry names and short class names they define resolve;
+* ``data.image_size`` is linked to ``model.image_size``, so the checkpoint records the resolution it was
+  trained at (evaluation embeds at the same size);
+* ``evaluate_after_fit: true`` scores the test split with the best checkpoint when ``fit`` ends (the quickstart).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from foldlab.registry import load_plugins
+
+LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")
+
+
+def _cli_class() -> type:
+    # Imported lazily: lightning and torch cost seconds, which `foldlab --help` must not pay.
+    from lightning.pytorch.cli import LightningCLI
+
+    class FoldlabCLI(LightningCLI):
+        def add_arguments_to_parser(self, parser: Any) -> None:
+            parser.add_argument(
+                "--plugins",
+                type=list[str],
+                default=[],
+                help="plugin files or folders imported before the config is parsed (see `foldlab registry`)",
+            )
+            parser.add_argument(
+                "--evaluate_after_fit",
+                type=bool,
+                default=False,
+                help="after `fit`, score the test split with the best checkpoint (metrics.json, report.md)",
+            )
+            parser.add_argument(
+                "--evaluate_args",
+                type=dict[str, Any],
+                default={},
+                help="options for the evaluation after fit (aligner, fusion, max_step, out)",
+            )
+            parser.link_arguments("data.image_size", "model.image_size")
+
+        def after_fit(self) -> None:
+            cfg = self.config.get(self.subcommand, self.config)
+            if not cfg.get("evaluate_after_fit") or self.trainer.global_rank != 0:
+                return
+            from foldlab.evaluate.harness import evaluate_after_fit
+
+            evaluate_after_fit(self.trainer, self.datamodule, dict(cfg.get("evaluate_args") or {}))
+
+    return FoldlabCLI
+
+
+def _cli_kwargs() -> dict[str, Any]:
+    from foldlab.data.datamodule import FoldDataModule
+    from foldlab.models.tcn import TCNModule
+
+    return dict(
+        model_class=TCNModule,
+        datamodule_class=FoldDataModule,
+        save_config_kwargs={"overwrite": True},
+        parser_kwargs={"parser_mode": "omegaconf"} if _has_omegaconf() else None,
+    )
+
+
+def _has_omegaconf() -> bool:
+    try:
+        import omegaconf  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def plugins_named_in(argv: list[str]) -> list[str]:
+    """The plugin paths a command line names, in its config files (``plugins:``) or ``--plugins``.
+
+    Read before LightningCLI parses, because the plugins must be registered by then.
+    """
+    found: list[str] = []
+    configs: list[str] = []
+    i = 0
+    while i < len(argv):
+        key, eq, value = argv[i].partition("=")
+        if key in ("--config", "-c", "--plugins"):
+            if not eq and i + 1 < len(argv):
+                i += 1
+                value = argv[i]
+            if key == "--plugins":
+                found += _as_list(yaml.safe_load(value))
+            else:
+                configs.append(value)
+        i += 1
+    for config in configs:
+        path = Path(config)
+        if not path.is_file():
+            continue  # LightningCLI reports a missing config itself, with its own wording
+        data = yaml.safe_load(path.read_text()) or {}
+        if isinstance(data, dict):
+            base = path.parent
+            for p in _as_list(data.get("plugins")):
+                # A relative plugin path is taken from the working directory, else beside the config.
+                found.append(p if Path(p).exists() or not (base / p).exists() else str(base / p))
+    return found
+
+
+def _as_list(value: Any) -> list[str]:
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return [value]
+    return [str(v) for v in value]
+
+
+def _prepare_environment() -> None:
+    # wandb must never need an account or the network unless the user asks for it.
+    os.environ.setdefault("WANDB_MODE", "offline")
+    os.environ.setdefault("WANDB_SILENT", "true")
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())  # so that `class_path: plugins.x.Y` resolves
+
+
+def run_lightning(argv: list[str]) -> None:
+    """Run a LightningCLI subcommand (``fit`` ...) from command-line arguments."""
+    _prepare_environment()
+    load_plugins(plugins_named_in(argv))
+    _cli_class()(args=argv, **_cli_kwargs())
+
+
+def build_cli(config: dict[str, Any], *, subcommand: str | None = None, run: bool = False) -> Any:
+    """Build a LightningCLI from a dict shaped like a ``fit`` config (``trainer``, ``model``, ``data``, ...).
+
+    With ``run=False`` (one Optuna trial, a notebook) nothing runs: ``cli.trainer.fit(cli.model,
+    datamodule=cli.datamodule)`` is the caller's. ``subcommand`` runs that subcommand instead.
+    """
+    _prepare_environment()
+    config = dict(config)
+    load_plugins(_as_list(config.get("plugins")))
+    if subcommand is not None:
+        return _cli_class()(args={subcommand: config}, run=True, **_cli_kwargs())
+    return _cli_class()(args=config, run=run, **_cli_kwargs())
