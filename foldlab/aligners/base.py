@@ -1,0 +1,228 @@
+"""The aligner interface: ``Aligner`` (offline and batch), ``OnlineAligner`` (streaming), ``Alignment``.
+
+A plugin aligner subclasses ``Aligner`` and implements ``align`` only; ``align_many`` (a loop) and
+``online`` (re-aligning the prefix seen so far at every frame) then work unchanged, just slower than
+the built-ins, which override both with numba kernels (see ``plugins/band_dtw.py``).
+
+Conventions: a query is an (N, d) float array (the demo being monitored), an expert an (M, d) float
+array (a reference demo). The local cost is the Euclidean distance between frames. ``Alignment.cost``
+is the unnormalised accumulated cost; ``Alignment.path`` is (K, 2) int64 of (query index, expert index)
+pairs from the first to the last matched cell.
+
+**Online == offline.** ``online(experts).step(frame)`` after frames ``x[0..t]`` returns, for every
+expert, where an offline open-end alignment of the prefix ``x[: t + 1]`` ends (``path[-1, 1]``) and
+that alignment's cost. A closed-end aligner is streamed as its open-end twin: at frame ``t`` nobody
+knows where the demo will end.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "Aligner",
+    "Alignment",
+    "OnlineAligner",
+    "PrefixOnlineAligner",
+    "as_sequence",
+    "as_sequences",
+    "pack_queries",
+    "pack_sequences",
+]
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """The result of aligning a query (N frames) to an expert (M frames).
+
+    ``cost``: unnormalised accumulated cost of the path (``inf`` if no path fits the constraints);
+    ``path``: (K, 2) int64 of (query index, expert index) pairs, in order.
+    """
+
+    cost: float
+    path: np.ndarray
+
+    @property
+    def end(self) -> int:
+        """The expert frame matched to the last query frame (where an open end stopped)."""
+        return int(self.path[-1, 1])
+
+    def expert_index(self, n: int | None = None) -> np.ndarray:
+        """(N,) float64: the mean expert index matched to each query frame.
+
+        The paper's aligner and ``asymmetric`` DTW match one expert frame per query frame; symmetric DTW
+        can match a run of them, of which the mean is taken.
+        """
+        n = int(self.path[-1, 0]) + 1 if n is None else n
+        q = self.path[:, 0]
+        if len(q) == n and q[0] == 0 and q[-1] == n - 1 and np.all(np.diff(q) == 1):
+            return self.path[:, 1].astype(np.float64)  # one expert frame per query frame
+        sums = np.bincount(q, weights=self.path[:, 1].astype(np.float64), minlength=n)
+        counts = np.bincount(q, minlength=n)
+        if np.any(counts[:n] == 0):
+            raise ValueError(
+                f"the path leaves query frames unmatched; it covers {np.count_nonzero(counts)} of {n}"
+            )
+        return sums[:n] / counts[:n]
+
+
+def as_sequence(array: object, name: str, *, min_len: int = 1, dim: int | None = None) -> np.ndarray:
+    """Check and convert one (T, d) sequence of embeddings to a C-contiguous float array.
+
+    Raises ``ValueError`` naming ``name`` and its shape when it is not 2-D, shorter than ``min_len``,
+    has the wrong dimension, or holds NaN/inf.
+    """
+    arr = np.asarray(array)
+    if arr.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: expected a float array (frames, dim); got dtype {arr.dtype}")
+    if arr.ndim != 2:
+        raise ValueError(f"{name}: expected a 2-D array (frames, dim); got shape {arr.shape}")
+    if arr.shape[0] < min_len:
+        what = "an empty sequence" if arr.shape[0] == 0 else f"{arr.shape[0]} frame(s)"
+        raise ValueError(f"{name}: {what} (shape {arr.shape}); at least {min_len} frame(s) are needed")
+    if arr.shape[1] == 0:
+        raise ValueError(f"{name}: embeddings of dimension 0 (shape {arr.shape})")
+    if dim is not None and arr.shape[1] != dim:
+        raise ValueError(f"{name}: embedding dimension {arr.shape[1]} (shape {arr.shape}) but expected {dim}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(
+            f"{name}: non-finite value {arr[tuple(bad)]} at frame {bad[0]}, coordinate {bad[1]} "
+            f"(shape {arr.shape}); embeddings must be finite"
+        )
+    return np.ascontiguousarray(arr, dtype=np.float64 if arr.dtype.kind != "f" else arr.dtype)
+
+
+def as_sequences(arrays: object, name: str, *, min_len: int = 1, dim: int | None = None) -> list[np.ndarray]:
+    """``as_sequence`` over a non-empty list; also checks that all share one dimension."""
+    if isinstance(arrays, np.ndarray) and arrays.ndim == 2:
+        raise ValueError(
+            f"{name}: expected a list of (frames, dim) arrays; got one array of shape {arrays.shape}"
+        )
+    seqs = list(arrays)  # type: ignore[call-overload]
+    if not seqs:
+        raise ValueError(f"{name}: an empty list; at least one sequence is needed")
+    out = [as_sequence(a, f"{name}[{i}]", min_len=min_len, dim=dim) for i, a in enumerate(seqs)]
+    dim = dim if dim is not None else out[0].shape[1]
+    for i, a in enumerate(out):
+        if a.shape[1] != dim:
+            raise ValueError(
+                f"{name}[{i}]: embedding dimension {a.shape[1]} (shape {a.shape}) but {name}[0] has {dim}"
+            )
+    return out
+
+
+class OnlineAligner(abc.ABC):
+    """Streaming alignment against a fixed set of experts: feed query frames one at a time."""
+
+    #: number of experts
+    n_experts: int
+    #: embedding dimension
+    dim: int
+
+    @abc.abstractmethod
+    def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Consume the next query frame (d,); return ``(index (E,) int64, cost (E,) float64)``.
+
+        ``index[e]``: the expert-``e`` frame that the query's current frame matches best now;
+        ``cost[e]``: the accumulated cost of that best fit of the whole prefix.
+        """
+
+    @abc.abstractmethod
+    def reset(self) -> None:
+        """Forget the frames seen so far (start a new query)."""
+
+    @property
+    @abc.abstractmethod
+    def t(self) -> int:
+        """The number of query frames consumed since the last reset."""
+
+    def _check_frame(self, frame: object) -> np.ndarray:
+        x = np.asarray(frame)
+        if x.ndim != 1 or x.shape[0] != self.dim:
+            raise ValueError(f"frame {self.t}: expected shape ({self.dim},); got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(
+                f"frame {self.t}: non-finite embedding value(s) at {np.flatnonzero(~np.isfinite(x))[:5]}"
+            )
+        return x
+
+
+class Aligner(abc.ABC):
+    """Aligns a query sequence to expert sequences.
+
+    Subclasses implement ``align``. ``align_many`` and ``online`` have generic (slow) defaults, which
+    numba-backed aligners override. Options go in ``__init__`` with type hints, so that the registry
+    and LightningCLI can read them.
+    """
+
+    @abc.abstractmethod
+    def align(self, query: np.ndarray, expert: np.ndarray) -> Alignment:
+        """Align ``query`` (N, d) to ``expert`` (M, d): the accumulated cost and the warping path."""
+
+    def align_many(
+        self, queries: Sequence[np.ndarray], experts: Sequence[np.ndarray]
+    ) -> list[list[Alignment]]:
+        """Every query against every expert: ``result[q][e]``. The default loops over ``align``."""
+        qs = as_sequences(queries, "queries")
+        es = as_sequences(experts, "experts", dim=qs[0].shape[1])
+        return [[self.align(q, e) for e in es] for q in qs]
+
+    def online(self, experts: Sequence[np.ndarray]) -> OnlineAligner:
+        """A streaming aligner against ``experts``. The default re-aligns the whole prefix at each frame
+        (quadratic in the query length): correct for any ``align`` that has an open end."""
+        return PrefixOnlineAligner(self, experts)
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        return f"{type(self).__name__}({args})"
+
+
+class PrefixOnlineAligner(OnlineAligner):
+    """The generic streaming fallback: aligns the prefix seen so far to every expert at each step."""
+
+    def __init__(self, aligner: Aligner, experts: Sequence[np.ndarray]) -> None:
+        self.aligner = aligner
+        self.experts = as_sequences(experts, "experts")
+        self.n_experts = len(self.experts)
+        self.dim = self.experts[0].shape[1]
+        self._frames: list[np.ndarray] = []
+
+    @property
+    def t(self) -> int:
+        return len(self._frames)
+
+    def reset(self) -> None:
+        self._frames = []
+
+    def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self._frames.append(self._check_frame(frame).astype(np.float64))
+        prefix = np.stack(self._frames)
+        alignments = [self.aligner.align(prefix, e) for e in self.experts]
+        return (
+            np.array([a.end for a in alignments], dtype=np.int64),
+            np.array([a.cost for a in alignments], dtype=np.float64),
+        )
+
+
+def pack_sequences(seqs: Sequence[np.ndarray], dtype: np.dtype | type) -> tuple[np.ndarray, np.ndarray]:
+    """Transpose and concatenate (M_e, d) experts into the kernels' layout.
+
+    Returns ``yt`` (d, sum M) C-contiguous in ``dtype`` and ``offsets`` (E + 1,) int64: expert ``e`` is
+    ``yt[:, offsets[e]:offsets[e + 1]]``.
+    """
+    offsets = np.zeros(len(seqs) + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(s) for s in seqs])
+    yt = np.ascontiguousarray(np.concatenate(seqs, axis=0).T, dtype=dtype)
+    return yt, offsets
+
+
+def pack_queries(seqs: Sequence[np.ndarray], dtype: np.dtype | type) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenate (N_q, d) queries along frames: ``(xs (sum N, d), offsets (Q + 1,))``."""
+    offsets = np.zeros(len(seqs) + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(s) for s in seqs])
+    return np.ascontiguousarray(np.concatenate(seqs, axis=0), dtype=dtype), offsets

@@ -1,0 +1,166 @@
+"""The paper's aligner (``progress_dtw``): open end, expert index free to move back, bounded steps.
+
+Paper §4.2 / DESIGN.md §4: canonical DTW with the endpoint constraint removed (open end) and the
+monotonicity constraint relaxed on the expert axis, so that a demonstrator who undoes a fold is
+aligned back to an earlier expert frame; the expert index moves at most ``max_step`` frames per query
+frame (the paper: 10 frames, about 1 s at 10 fps).
+
+Recursion (``c`` = Euclidean local cost, ``s`` = ``max_step``)::
+
+    D[0, 0] = c[0, 0]      D[0, j > 0] = inf  (start at the expert's first frame; all j if open_begin)
+    D[i, j] = c[i, j] + min(D[i-1, k] for |k - j| <= s)
+    cost    = min_j D[N-1, j]                  (open end), path backtracked from that j
+
+Each query frame is matched to exactly one expert frame and pays its local cost once, so every path
+has N cells and costs of different experts against one query are directly comparable. (dtw-python's
+slope weights count the cells that a step skips, which has no meaning once the expert axis may run
+backwards, so no weights are used.) Ties go to the lowest expert index.
+
+Speed: experts are stored once, transposed and concatenated, in ``float32`` by default (accumulated
+costs stay float64); a streaming step is one compiled call for all experts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+
+from foldlab.aligners import kernels as K
+from foldlab.aligners.base import (
+    Aligner,
+    Alignment,
+    OnlineAligner,
+    as_sequence,
+    as_sequences,
+    pack_queries,
+    pack_sequences,
+)
+from foldlab.aligners.dtw import _dtype
+from foldlab.registry import ALIGNERS
+
+__all__ = ["ProgressDTW", "ProgressDTWOnline"]
+
+
+@ALIGNERS.register(name="progress_dtw")
+class ProgressDTW(Aligner):
+    """The paper's aligner: open end, non-monotone on the expert axis, at most ``max_step`` per frame.
+
+    Args:
+        max_step: how far (in expert frames) the matched expert frame may move, back or forward,
+            from one query frame to the next. The paper uses 10; 3 can be more robust.
+        open_begin: let the first query frame match any expert frame (for a stream that starts in
+            the middle of a task); the paper's default starts at the expert's first frame.
+        dtype: precision of the local costs, ``float32`` (default, fast) or ``float64``.
+    """
+
+    def __init__(
+        self,
+        max_step: int = 10,
+        open_begin: bool = False,
+        dtype: Literal["float32", "float64"] = "float32",
+    ) -> None:
+        if int(max_step) != max_step or max_step < 0:
+            raise ValueError(
+                f"max_step: expected an integer >= 0 (expert frames per query frame); got {max_step!r}"
+            )
+        self.max_step = int(max_step)
+        self.open_begin = bool(open_begin)
+        self.dtype = dtype
+        self._np_dtype = _dtype(dtype)
+
+    def align(self, query: np.ndarray, expert: np.ndarray) -> Alignment:
+        """Align ``query`` (N, d) to ``expert`` (M, d): cost ``min_j D[N-1, j]`` and the (N, 2) path."""
+        x = as_sequence(query, "query").astype(self._np_dtype, copy=False)
+        y = as_sequence(expert, "expert", dim=x.shape[1])
+        yt, _ = pack_sequences([y], self._np_dtype)
+        n = len(x)
+        j = np.empty(n, dtype=np.int64)
+        cost = K.progress_pair(x, yt, 0, len(y), self.max_step, self.open_begin, j)
+        return Alignment(float(cost), np.stack([np.arange(n, dtype=np.int64), j], axis=1))
+
+    def align_many(
+        self, queries: Sequence[np.ndarray], experts: Sequence[np.ndarray]
+    ) -> list[list[Alignment]]:
+        """Every query against every expert (``result[q][e]``), pairs in parallel (numba ``prange``)."""
+        qs = as_sequences(queries, "queries")
+        es = as_sequences(experts, "experts", dim=qs[0].shape[1])
+        xs, qoff = pack_queries(qs, self._np_dtype)
+        yt, eoff = pack_sequences(es, self._np_dtype)
+        ne = len(es)
+        costs = np.empty(len(qs) * ne, dtype=np.float64)
+        path_j = np.empty(ne * int(qoff[-1]), dtype=np.int64)
+        K.progress_many(xs, qoff, yt, eoff, self.max_step, self.open_begin, costs, path_j)
+        out: list[list[Alignment]] = []
+        for q, query in enumerate(qs):
+            n = len(query)
+            base = ne * int(qoff[q])
+            idx = np.arange(n, dtype=np.int64)
+            out.append(
+                [
+                    Alignment(
+                        float(costs[q * ne + e]),
+                        np.stack([idx, path_j[base + e * n : base + (e + 1) * n]], axis=1),
+                    )
+                    for e in range(ne)
+                ]
+            )
+        return out
+
+    def online(self, experts: Sequence[np.ndarray]) -> ProgressDTWOnline:
+        """Streaming alignment against ``experts``: one compiled call per query frame for all experts."""
+        return ProgressDTWOnline(experts, self)
+
+
+class ProgressDTWOnline(OnlineAligner):
+    """The paper's aligner, streaming: keeps each expert's last row ``D[t, :]`` (O(sum M) memory).
+
+    ``step`` after frames ``x[0..t]`` equals ``ProgressDTW(...).align(x[:t+1], expert)``: the same end
+    index and the same cost, bit for bit (the same kernels compute both).
+    """
+
+    def __init__(self, experts: Sequence[np.ndarray], aligner: ProgressDTW) -> None:
+        es = as_sequences(experts, "experts")
+        self.aligner = aligner
+        self.n_experts = len(es)
+        self.dim = es[0].shape[1]
+        self.lengths = np.array([len(e) for e in es], dtype=np.int64)
+        self._yt, self._eoff = pack_sequences(es, aligner._np_dtype)
+        total = self._yt.shape[1]
+        longest = int(self.lengths.max())
+        self._state = np.empty(total, dtype=np.float64)
+        self._lc = np.empty(total, dtype=aligner._np_dtype)
+        self._wmin = np.empty(longest, dtype=np.float64)
+        self._buf_a = np.empty(longest + 2 * aligner.max_step, dtype=np.float64)
+        self._buf_b = np.empty(longest + 2 * aligner.max_step, dtype=np.float64)
+        self._idx = np.empty(self.n_experts, dtype=np.int64)
+        self._cost = np.empty(self.n_experts, dtype=np.float64)
+        self._t = 0
+
+    @property
+    def t(self) -> int:
+        return self._t
+
+    def reset(self) -> None:
+        self._t = 0
+
+    def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.ascontiguousarray(self._check_frame(frame), dtype=self.aligner._np_dtype)
+        K.progress_online_step(
+            x,
+            self._yt,
+            self._eoff,
+            self.aligner.max_step,
+            self._state,
+            self._t == 0,
+            self.aligner.open_begin,
+            self._lc,
+            self._wmin,
+            self._buf_a,
+            self._buf_b,
+            self._idx,
+            self._cost,
+        )
+        self._t += 1
+        return self._idx.copy(), self._cost.copy()

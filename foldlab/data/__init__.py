@@ -1,0 +1,53 @@
+"""foldlab's data layer: dataset reader, frame cache, time-contrastive sampler and the DataModule.
+
+The synthetic generator lives in :mod:`foldlab.data.synth` and is imported only when used. The DataModule is
+imported lazily too (``from foldlab.data import FoldDataModule`` works), so reading a dataset does not pull in
+Lightning.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from foldlab.data.cache import FrameCache, default_cache_dir
+from foldlab.data.layout import (
+    DatasetError,
+    DatasetWarning,
+    Demo,
+    DemoIndex,
+    count_frames,
+    iter_frames,
+    load_dataset,
+    read_demo_frames,
+    read_frames,
+    write_experts,
+    write_splits,
+)
+
+if TYPE_CHECKING:
+    from foldlab.data.datamodule import FoldDataModule
+
+__all__ = [
+    "DatasetError",
+    "DatasetWarning",
+    "Demo",
+    "DemoIndex",
+    "FoldDataModule",
+    "FrameCache",
+    "count_frames",
+    "default_cache_dir",
+    "iter_frames",
+    "load_dataset",
+    "read_demo_frames",
+    "read_frames",
+    "write_experts",
+    "write_splits",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "FoldDataModule":
+        from foldlab.data.datamodule import FoldDataModule
+
+        return FoldDataModule
+    raise AttributeError(f"module 'foldlab.data' has no attribute {name!r}")

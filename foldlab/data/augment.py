@@ -1,0 +1,116 @@
+"""Image augmentation for time-contrastive training (torchvision.transforms.v2).
+
+A colour jitter (brightness, contrast, saturation, hue) and a small random resized crop, optionally a small
+rotation/translation. Parameters are drawn **once per (demo, camera)** of
+a batch and applied to all of that sequence's time steps: within one camera of one demo the frames then
+differ only by what happened in the scene, which is what the time-contrastive loss must learn, while across
+demos and cameras the network sees varied colours and framings.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+from torchvision import tv_tensors
+from torchvision.transforms import v2
+
+__all__ = ["Augment", "HueRotate"]
+
+# RGB <-> YIQ: a hue shift is a rotation of the (I, Q) chroma plane, a 3x3 matrix on the channels.
+_RGB2YIQ = torch.tensor([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]], dtype=torch.float64)
+_YIQ2RGB = torch.linalg.inv(_RGB2YIQ)
+
+
+class HueRotate(v2.Transform):
+    """Hue jitter as a rotation of the YIQ chroma plane by an angle in ``[-hue, hue] * 2 pi``.
+
+    The same range as ``ColorJitter(hue=hue)`` at about a tenth of its cost (no RGB -> HSV round trip, which
+    dominated the batch time); luma is kept exactly. Float images in [0, 1] of shape (..., 3, H, W).
+    """
+
+    def __init__(self, hue: float) -> None:
+        super().__init__()
+        if not 0.0 <= hue <= 0.5:
+            raise ValueError(f"HueRotate: hue={hue!r} must be in [0, 0.5]")
+        self.hue = hue
+
+    def make_params(self, flat_inputs: list[Any]) -> dict[str, Any]:
+        angle = (float(torch.rand(())) * 2.0 - 1.0) * self.hue * 2.0 * math.pi
+        c, s = math.cos(angle), math.sin(angle)
+        rot = torch.tensor([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]], dtype=torch.float64)
+        return {"matrix": (_YIQ2RGB @ rot @ _RGB2YIQ).float()}
+
+    def transform(self, inpt: Any, params: dict[str, Any]) -> Any:
+        if not isinstance(inpt, torch.Tensor) or not inpt.is_floating_point() or inpt.shape[-3] != 3:
+            return inpt
+        m = params["matrix"].to(device=inpt.device, dtype=inpt.dtype)
+        out = torch.einsum("ij,...jhw->...ihw", m, inpt.as_subclass(torch.Tensor))
+        return tv_tensors.wrap(out, like=inpt) if isinstance(inpt, tv_tensors.TVTensor) else out
+
+    # torchvision < 0.21 calls these names.
+    _get_params = make_params
+    _transform = transform
+
+
+class Augment:
+    """Photometric and geometric augmentation with one parameter draw per call.
+
+    Called on a (N, 3, H, W) float tensor in [0, 1], every image gets the *same* transform (v2 draws its
+    parameters once per call), so a call per (demo, camera) sequence keeps it consistent over time.
+
+    Args:
+        size: output side in pixels (the crop is resized back to it).
+        brightness, contrast, saturation, hue: ``ColorJitter`` ranges; 0 switches one off.
+        crop_scale: area fraction range of ``RandomResizedCrop``; ``(1, 1)`` switches cropping off.
+        crop_ratio: aspect ratio range of the crop.
+        degrees: rotation range of ``RandomAffine`` (+-degrees); 0 (default) with ``translate=0`` switches it
+            off (it leaves black borders and resamples a second time).
+        translate: translation range of ``RandomAffine`` as a fraction of the side.
+    """
+
+    def __init__(
+        self,
+        size: int,
+        brightness: float = 0.3,
+        contrast: float = 0.3,
+        saturation: float = 0.3,
+        hue: float = 0.05,
+        crop_scale: tuple[float, float] = (0.8, 1.0),
+        crop_ratio: tuple[float, float] = (0.9, 1.1),
+        degrees: float = 0.0,
+        translate: float = 0.0,
+    ) -> None:
+        steps: list[v2.Transform] = []
+        if tuple(crop_scale) != (1.0, 1.0):
+            steps.append(v2.RandomResizedCrop(size, scale=tuple(crop_scale), ratio=tuple(crop_ratio), antialias=True))
+        if degrees > 0 or translate > 0:
+            steps.append(v2.RandomAffine(degrees=degrees, translate=(translate, translate)))
+        if brightness or contrast or saturation:
+            steps.append(v2.ColorJitter(brightness=brightness, contrast=contrast, saturation=saturation))
+        if hue:
+            steps.append(HueRotate(hue))
+        self.size = size
+        self.transform = v2.Compose(steps)
+
+    def __call__(self, images: torch.Tensor) -> torch.Tensor:
+        """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W)."""
+        return self.transform(images).clamp_(0.0, 1.0)
+
+    def apply_groups(self, images: torch.Tensor, groups: torch.Tensor, seed: int) -> torch.Tensor:
+        """Augment ``images`` (B, 3, H, W) with one parameter draw per distinct value of ``groups`` (B,).
+
+        Draws come from ``seed`` (the global torch RNG is saved and restored around them), so a batch is
+        reproducible and training's own randomness is not disturbed.
+        """
+        out = images.clone()
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            for g in torch.unique(groups).tolist():
+                sel = (groups == g).nonzero(as_tuple=True)[0]
+                out[sel] = self(images[sel])
+        return out
+
+    def __repr__(self) -> str:
+        return f"Augment({self.transform})"

@@ -1,0 +1,187 @@
+"""FoldDataModule: a DATA.md dataset as time-contrastive training and validation batches."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import lightning as L
+from torch.utils.data import DataLoader
+
+from foldlab.data.augment import Augment
+from foldlab.data.cache import FrameCache
+from foldlab.data.layout import (
+    DatasetError,
+    DatasetWarning,
+    DemoIndex,
+    load_dataset,
+    write_experts,
+    write_splits,
+)
+from foldlab.data.sampler import MultiViewBatchSampler, TimeContrastiveDataset, make_loader
+
+__all__ = ["FoldDataModule"]
+
+
+class FoldDataModule(L.LightningDataModule):
+    """Time-contrastive batches from a dataset folder (DATA.md layout or the paper's folding layout).
+
+    Each batch holds ``demos_per_batch * steps_per_demo * V`` images (V cameras; this product is the paper's
+    "batch size", see :mod:`foldlab.data.sampler`). Frames are decoded once into a :class:`FrameCache` at
+    ``image_size`` during ``setup``. Validation uses the ``val`` split with a fixed seed and no augmentation,
+    so its metrics are comparable from epoch to epoch.
+
+    Args:
+        root: dataset folder.
+        image_size: side of the square training frames, in pixels.
+        demos_per_batch, steps_per_demo: batch composition (see above).
+        batches_per_epoch: training batches per epoch (per rank under DDP).
+        val_batches: validation batches.
+        num_workers: DataLoader workers (the cache makes 0 fast enough on small images).
+        seed: seeds the split/expert draw (when not given by files), the sampler and the synthetic dataset.
+        cache_dir: frame cache location (default ``$FOLDLAB_CACHE`` or ``~/.cache/foldlab``).
+        augment: colour jitter + small crop/affine on training batches, one draw per (demo, camera).
+        fps: frame rate where neither meta.json nor the video container gives one.
+        synthesize: ``"quick"`` or ``"default"``: generate the synthetic dataset at ``root`` when it is missing.
+        split_fractions: (train, val, test) fractions when the dataset has no splits.json.
+        expert_fraction: fraction of the training demos drawn as experts when there is no experts.txt.
+        layout: ``"auto"``, ``"foldlab"`` or ``"folding"``.
+
+    After ``setup``, ``.index`` is the :class:`DemoIndex` and ``.cache`` the :class:`FrameCache`. When the
+    experts (or splits) were drawn, they are written to ``trainer.log_dir/experts.txt`` (``splits.json``).
+    """
+
+    def __init__(
+        self,
+        root: str = "data/synth-default",
+        image_size: int = 64,
+        demos_per_batch: int = 4,
+        steps_per_demo: int = 8,
+        batches_per_epoch: int = 50,
+        val_batches: int = 10,
+        num_workers: int = 0,
+        seed: int = 0,
+        cache_dir: str | None = None,
+        augment: bool = True,
+        fps: float | None = None,
+        synthesize: str | None = None,
+        split_fractions: tuple[float, float, float] = (0.8, 0.1, 0.1),
+        expert_fraction: float = 0.05,
+        layout: str = "auto",
+    ) -> None:
+        super().__init__()
+        if synthesize is not None and synthesize not in ("quick", "default"):
+            raise ValueError(f"synthesize={synthesize!r}; accepted: 'quick', 'default' or None")
+        self.save_hyperparameters()
+        self.index: DemoIndex | None = None
+        self.cache: FrameCache | None = None
+
+    @property
+    def batch_size(self) -> int:
+        """Images per batch, B = demos_per_batch * steps_per_demo * V (known after ``setup``)."""
+        if self.index is None:
+            raise RuntimeError("batch_size is known after setup() (it depends on the number of cameras)")
+        hp = self.hparams
+        return hp.demos_per_batch * hp.steps_per_demo * len(self.index.cameras)
+
+    def prepare_data(self) -> None:
+        """Generate the synthetic dataset if ``root`` is missing (with ``synthesize``) and build the frame cache.
+
+        Lightning runs this on one process per node, so DDP ranks do not decode the same videos side by side.
+        """
+        root = Path(self.hparams.root).expanduser()
+        if not root.exists():
+            if self.hparams.synthesize is None:
+                raise DatasetError(
+                    f"{root}: dataset folder does not exist; pass synthesize='quick' or 'default' to generate "
+                    "the synthetic dataset there, or point root at a dataset (DATA.md)"
+                )
+            from foldlab.data.synth import generate  # lazy: training on real data never imports the generator
+
+            generate(root, preset=self.hparams.synthesize, seed=self.hparams.seed)
+        index = self._load()
+        FrameCache(index, self.hparams.image_size, self.hparams.cache_dir).prepare(
+            index.splits["train"] + self._val_ids(index)
+        )
+        self._prepared = index
+
+    def _load(self) -> DemoIndex:
+        hp = self.hparams
+        return load_dataset(
+            hp.root,
+            fps=hp.fps,
+            split_fractions=hp.split_fractions,
+            seed=hp.seed,
+            expert_fraction=hp.expert_fraction,
+            layout=hp.layout,
+        )
+
+    def setup(self, stage: str | None = None) -> None:
+        """Read the dataset, open its frame cache (building what is missing), record drawn experts/splits."""
+        if self.index is not None:
+            return
+        index = getattr(self, "_prepared", None)
+        if index is None:
+            if not Path(self.hparams.root).expanduser().exists():
+                self.prepare_data()  # used without a Trainer
+                index = self._prepared
+            else:
+                index = self._load()
+        self.index = index
+        self.cache = FrameCache(index, self.hparams.image_size, self.hparams.cache_dir)
+        self.cache.prepare(index.splits["train"] + self._val_ids(index))
+        self._record_choices()
+
+    def _val_ids(self, index: DemoIndex | None = None) -> list[str]:
+        index = index or self.index
+        assert index is not None
+        ids = index.splits["val"]
+        if not ids:
+            warnings.warn(
+                f"{index.root}: the val split is empty; validating on training demos (fixed batches)",
+                DatasetWarning,
+                stacklevel=2,
+            )
+            ids = index.splits["train"]
+        return ids
+
+    def _record_choices(self) -> None:
+        trainer = getattr(self, "trainer", None)
+        if trainer is None or not trainer.is_global_zero or self.index is None:
+            return
+        log_dir = trainer.log_dir
+        if not log_dir:
+            return
+        if self.index.experts_drawn:
+            write_experts(self.index, Path(log_dir) / "experts.txt")
+        if self.index.splits_drawn:
+            write_splits(self.index, Path(log_dir) / "splits.json")
+
+    def _loader(self, ids: list[str], batches: int, seed: int, fixed: bool, augment: bool) -> DataLoader:
+        if self.index is None or self.cache is None:
+            raise RuntimeError("call setup() before asking for a dataloader")
+        hp = self.hparams
+        sampler = MultiViewBatchSampler(
+            {d: self.index.demos[d].num_frames for d in ids},
+            num_cameras=len(self.index.cameras),
+            demos_per_batch=hp.demos_per_batch,
+            steps_per_demo=hp.steps_per_demo,
+            batches_per_epoch=batches,
+            seed=seed,
+            fixed=fixed,
+        )
+        dataset = TimeContrastiveDataset(self.index, self.cache, Augment(hp.image_size) if augment else None)
+        return make_loader(dataset, sampler, num_workers=hp.num_workers)
+
+    def train_dataloader(self) -> DataLoader:
+        """``batches_per_epoch`` augmented batches of the train split, new ones every epoch."""
+        hp = self.hparams
+        return self._loader(self.index.splits["train"] if self.index else [], hp.batches_per_epoch, hp.seed,
+                            fixed=False, augment=hp.augment)
+
+    def val_dataloader(self) -> DataLoader:
+        """``val_batches`` batches of the val split, the same every epoch, not augmented."""
+        hp = self.hparams
+        # A seed of its own so validation batches are not the first training batches' twins.
+        return self._loader(self._val_ids() if self.index else [], hp.val_batches, hp.seed + 1_000_003,
+                            fixed=True, augment=False)

@@ -1,0 +1,236 @@
+"""The time-contrastive network: :class:`TCN` (backbone + head) and :class:`TCNModule` (Lightning training).
+
+Training step (paper Algorithm 1, DESIGN.md §3): embed the batch, mine triplets with the configured
+miner (no gradients), then the triplet loss ``mean_k [d(a_k, p_k) - d(a_k, n_k) + margin]_+`` on squared
+Euclidean distances, averaged over the mined anchors, with gradients. Logged every training step and
+per validation epoch (``sync_dist=True``, so DDP averages over ranks): ``{train,val}/loss``,
+``/semi_hard_triplets``, ``/frac_pos_closer``, plus ``/num_anchors``, ``/num_triplets`` and miner extras.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import lightning as L
+import torch
+from lightning.pytorch.utilities import rank_zero_warn
+from torch import nn
+
+from foldlab.miners.base import Miner, Triplets
+from foldlab.models.head import EmbeddingHead
+from foldlab.registry import BACKBONES, MINERS
+
+__all__ = ["TCN", "TCNModule", "triplet_margin_loss"]
+
+
+def triplet_margin_loss(embeddings: torch.Tensor, triplets: Triplets, margin: float) -> torch.Tensor:
+    """``mean [d(a, p) - d(a, n) + margin]_+`` over the triplets, d = squared Euclidean (float32).
+
+    With no triplet the result is ``0 * sum(embeddings)``: zero, yet connected to every parameter, so
+    that DDP's gradient all-reduce still sees all of them.
+    """
+    if len(triplets) == 0:
+        return embeddings.float().sum() * 0.0
+    x = embeddings.float()
+    a, p, n = x[triplets.anchor], x[triplets.positive], x[triplets.negative]
+    d_ap = (a - p).pow(2).sum(-1)
+    d_an = (a - n).pow(2).sum(-1)
+    return torch.relu(d_ap - d_an + margin).mean()
+
+
+class TCN(nn.Module):
+    """Backbone + :class:`EmbeddingHead`: images (B, 3, H, W) in [0, 1] -> embeddings (B, d)."""
+
+    def __init__(self, backbone: nn.Module, head: EmbeddingHead, *, channels_last: bool = False) -> None:
+        super().__init__()
+        if not hasattr(backbone, "out_channels"):
+            raise TypeError(f"TCN: the backbone {type(backbone).__name__} has no out_channels attribute")
+        self.backbone = backbone
+        self.head = head
+        self.channels_last = bool(channels_last)
+        if self.channels_last:
+            self.to(memory_format=torch.channels_last)
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        if images.ndim != 4 or images.shape[1] != 3:
+            raise ValueError(f"TCN: images must be (B, 3, H, W) floats in [0, 1]; got shape {tuple(images.shape)}")
+        if self.channels_last:
+            images = images.contiguous(memory_format=torch.channels_last)
+        return self.head(self.backbone(images))
+
+    def embed(self, images: torch.Tensor) -> torch.Tensor:
+        """Embeddings without gradients (the caller chooses train/eval mode; inference wants ``eval()``)."""
+        with torch.no_grad():
+            return self(images)
+
+
+def _backbone_spec(spec: str | Mapping[str, Any]) -> dict[str, Any]:
+    if isinstance(spec, str):
+        return {"name": spec}
+    if isinstance(spec, Mapping):
+        return dict(spec)
+    raise TypeError(
+        f"TCNModule: backbone must be a registered name or a mapping such as "
+        f"{{'name': 'densenet121', 'pretrained': True, 'freeze': False}}; got {type(spec).__name__}"
+    )
+
+
+class TCNModule(L.LightningModule):
+    """Lightning training of a :class:`TCN` with time-contrastive triplet mining.
+
+    Args:
+        backbone: a ``BACKBONES`` spec: a name (``"densenet121"``) or a mapping with ``name`` and the
+            factory's arguments (``pretrained: true | PATH``, ``freeze``, ``out_index``, ...).
+        embedding_dim: d, the size of the embedding (Table 2: 32).
+        miner: a ``MINERS`` spec (``"semi_hard"``, or a mapping with its options).
+        margin: the triplet margin alpha on squared distances (Table 2: 0.2).
+        eps_seconds: max |dt| between an anchor and a positive, in seconds (Table 2: 3 s).
+        lr, weight_decay: Adam's.
+        normalize: L2-normalise the embeddings (see :class:`EmbeddingHead` for why it is the default).
+        fc_dim: width of the first fully connected layer (Fig. 5: 2048).
+        conv_channels: the head's four conv layers' widths.
+        image_size: the square frame size the model is trained at; evaluation resizes frames to it, and
+            training refuses batches of another size.
+        channels_last: channels-last memory format (faster convolutions on GPUs with AMP).
+
+    The miner's curriculum follows ``global_step / trainer.estimated_stepping_batches``. Validation mines
+    at progress 0 (the paper's strict semi-hard triplets), so that ``val/loss`` compares across epochs.
+    A checkpoint rebuilds the model alone: ``TCNModule.load_from_checkpoint(path)`` (the backbone spec is
+    saved with ``pretrained: false``, since the trained weights are in the checkpoint itself).
+    """
+
+    def __init__(
+        self,
+        backbone: str | dict[str, Any] = "small_cnn",
+        embedding_dim: int = 32,
+        miner: str | dict[str, Any] = "semi_hard",
+        margin: float = 0.2,
+        eps_seconds: float = 3.0,
+        lr: float = 1e-3,
+        weight_decay: float = 0.0,
+        normalize: bool = True,
+        fc_dim: int = 2048,
+        conv_channels: tuple[int, int, int, int] = (128, 128, 64, 32),
+        image_size: int = 64,
+        channels_last: bool = False,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        if not (margin > 0 and math.isfinite(margin)):
+            raise ValueError(f"TCNModule: margin must be > 0; got {margin!r}")
+        if not (eps_seconds >= 0 and math.isfinite(eps_seconds)):
+            raise ValueError(f"TCNModule: eps_seconds must be >= 0; got {eps_seconds!r}")
+        if not (lr > 0):
+            raise ValueError(f"TCNModule: lr must be > 0; got {lr!r}")
+        if int(image_size) < 8:
+            raise ValueError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
+        net = BACKBONES.build(_backbone_spec(backbone))
+        head = EmbeddingHead(
+            net.out_channels, embedding_dim, conv_channels=conv_channels, fc_dim=fc_dim, normalize=normalize
+        )
+        self.model = TCN(net, head, channels_last=channels_last)
+        built = MINERS.build(miner)
+        if not isinstance(built, Miner) and not callable(getattr(built, "mine", None)):
+            raise TypeError(f"TCNModule: miner {miner!r} built {type(built).__name__}, which has no mine()")
+        self.miner = built
+        self._total_steps: float | None = None
+
+    # -- inference --------------------------------------------------------------------------------
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.model(images)
+
+    def embed(self, images: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) in [0, 1] -> (B, d) embeddings, without gradients (call ``eval()`` first)."""
+        return self.model.embed(images)
+
+    def predict_step(self, batch: Any, batch_idx: int, dataloader_idx: int = 0) -> Any:
+        """A tensor of images -> embeddings; a batch dict -> the dict's other keys plus ``embeddings``."""
+        if isinstance(batch, Mapping):
+            out = {k: v for k, v in batch.items() if k != "images"}
+            out["embeddings"] = self.model(batch["images"])
+            return out
+        if isinstance(batch, (list, tuple)):
+            batch = batch[0]
+        return self.model(batch)
+
+    # -- training ---------------------------------------------------------------------------------
+    def _check_batch(self, batch: Mapping[str, torch.Tensor]) -> None:
+        missing = [k for k in ("images", "demo", "time") if k not in batch]
+        if missing:
+            raise KeyError(f"TCNModule: the batch lacks {missing}; it needs images, demo, time (seconds)")
+        h, w = batch["images"].shape[-2:]
+        size = int(self.hparams.image_size)
+        if (h, w) != (size, size):
+            raise ValueError(
+                f"TCNModule: batch images are {h}x{w} px but the model's image_size is {size}; set "
+                f"model.image_size to the data's image_size (evaluation resizes frames to image_size)"
+            )
+
+    def _step(self, batch: Mapping[str, torch.Tensor], stage: str) -> torch.Tensor:
+        self._check_batch(batch)
+        embeddings = self.model(batch["images"])
+        triplets = self.miner.mine(
+            embeddings.detach(), batch["demo"], batch["time"],
+            eps=float(self.hparams.eps_seconds), margin=float(self.hparams.margin),
+        )
+        loss = triplet_margin_loss(embeddings, triplets, float(self.hparams.margin))
+        train = stage == "train"
+        logs = {f"{stage}/loss": loss.detach()}
+        logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
+        for key, value in logs.items():
+            self.log(
+                key, value, prog_bar=key.endswith(("/loss", "/frac_pos_closer")), on_step=train,
+                on_epoch=not train, sync_dist=True, batch_size=embeddings.shape[0],
+            )
+        return loss
+
+    def on_train_start(self) -> None:
+        self._total_steps = None
+
+    def _progress(self) -> float:
+        if self._total_steps is None:
+            try:
+                total = float(self.trainer.estimated_stepping_batches)
+            except Exception:  # no length known (iterable loader without max_steps)
+                total = math.inf
+            self._total_steps = total
+            if not math.isfinite(total):
+                rank_zero_warn(
+                    "TCNModule: the training length is unknown (no max_steps / max_epochs, or a loader without "
+                    "a length), so the miner's curriculum stays at its start; set trainer.max_steps or max_epochs"
+                )
+        if not math.isfinite(self._total_steps) or self._total_steps <= 0:
+            return 0.0
+        return min(1.0, self.global_step / self._total_steps)
+
+    def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
+        self.miner.set_progress(self._progress())
+
+    def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def on_validation_epoch_start(self) -> None:
+        self.miner.set_progress(0.0)  # the next training batch sets it back to the curriculum
+
+    def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "val")
+
+    def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "test")
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        params = [p for p in self.parameters() if p.requires_grad]
+        return torch.optim.Adam(params, lr=float(self.hparams.lr), weight_decay=float(self.hparams.weight_decay))
+
+    # -- checkpoints ------------------------------------------------------------------------------
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        # The trained backbone weights are in the state dict: rebuilding must not download or read the
+        # original pretrained weights again (they may be absent where the checkpoint is used).
+        hparams = checkpoint.get("hyper_parameters")
+        if isinstance(hparams, dict):
+            spec = _backbone_spec(hparams.get("backbone", "small_cnn"))
+            if spec.get("pretrained", False) is not False:
+                spec["pretrained"] = False
+            hparams["backbone"] = spec

@@ -1,0 +1,348 @@
+"""Progress from embeddings: align a demo to expert demos, read the experts' progress, fuse it.
+
+``ProgressEstimator(experts, aligner, fusion, cameras, coordinate)`` (paper §4.3, DESIGN.md §5):
+
+1. **cameras** turn a demo's embeddings (V, T, d) into channels to align (``foldlab.fusion.cameras``:
+   ``mean`` of the cameras by default, ``concat``, or ``per_camera``);
+2. the **aligner** (any ``ALIGNERS`` entry; the paper's ``progress_dtw`` by default) matches every demo
+   frame t to a frame j_e(t) of each expert e, with a fit cost;
+3. the expert's **coordinate** turns j into progress: ``time`` (the paper: ``j / (M_e - 1)``),
+   ``arc_length`` (the normalised arc length of the expert's own embedding trajectory, flat while the
+   expert pauses), ``consensus`` (the mean time fraction of the frames that the *other* experts align
+   to frame j — label-free, and it averages out any one expert's pauses), or explicit per-expert
+   labels (a list of (M_e,) arrays, e.g. annotated progress);
+4. the **fusion** (any ``FUSIONS`` entry; the paper's ``paper`` by default) combines the candidates.
+
+Two readouts of a whole demo (``mode``):
+
+* ``path`` (default for ``score``): one offline alignment of the whole demo; frame t's progress comes
+  from the warping path (the mean matched expert frame where a symmetric pattern matches a run), and
+  each expert's fit cost is its whole alignment's cost per path cell, the same for every frame.
+* ``causal``: what a stream would have said at every frame — frame t's progress uses only frames
+  ``0..t`` (an open-end alignment of the prefix), with that prefix's cost. ``stream()`` always works
+  this way, and ``score(demo, mode="causal")`` equals feeding the demo to ``stream()`` frame by frame.
+
+Inputs are checked: NaN/inf embeddings, empty sequences, experts shorter than 2 frames and dimension
+or camera-count mismatches raise ``ValueError`` naming the input and its shape. A (T, d) array is
+accepted as a single-camera demo (and an (M, d) array as a single-camera expert).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from foldlab.aligners.base import Aligner, OnlineAligner, PrefixOnlineAligner
+from foldlab.fusion.cameras import CameraFusion, build_camera_fusion
+from foldlab.fusion.experts import ExpertFusion, Fused
+from foldlab.registry import ALIGNERS, FUSIONS
+
+__all__ = ["COORDINATES", "ProgressDetails", "ProgressEstimator", "ProgressStream"]
+
+COORDINATES = ("time", "arc_length", "consensus")
+Mode = Literal["path", "causal"]
+
+
+@dataclass(frozen=True)
+class ProgressDetails:
+    """Everything behind a progress curve; C candidates = (expert, channel) pairs in ``candidates``.
+
+    ``progress`` (T,); ``expert_progress``, ``expert_index``, ``cost``, ``weights`` (C, T) float64;
+    ``kept`` (C, T) bool (the candidates the fusion used); ``candidates``: list of (expert, channel).
+    """
+
+    progress: np.ndarray
+    expert_progress: np.ndarray
+    expert_index: np.ndarray
+    cost: np.ndarray
+    kept: np.ndarray
+    weights: np.ndarray
+    candidates: list[tuple[int, int]]
+
+
+def _check_array(arr: Any, name: str) -> np.ndarray:
+    a = np.asarray(arr)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: expected a float array; got dtype {a.dtype} (shape {a.shape})")
+    return a
+
+
+def _check_finite(a: np.ndarray, name: str) -> None:
+    if not np.all(np.isfinite(a)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        raise ValueError(
+            f"{name}: non-finite value {a[bad]} at index {bad} (shape {a.shape}); embeddings must be finite"
+        )
+
+
+class ProgressEstimator:
+    """Per-frame task progress of a demo, from its embeddings and a few experts' embeddings.
+
+    Args:
+        experts: one (V, M_e, d) array per expert (an (M_e, d) array is a single-camera expert);
+            every expert needs at least 2 frames and the same V and d.
+        aligner: an ``ALIGNERS`` name, a spec dict (``{"name": "progress_dtw", "max_step": 3}``) or an
+            aligner instance.
+        fusion: a ``FUSIONS`` name, spec dict or instance (``ExpertFusion``).
+        cameras: ``mean``, ``concat``, ``per_camera`` or a ``CameraFusion`` instance.
+        coordinate: ``time``, ``arc_length``, ``consensus``, or a list of (M_e,) arrays.
+        mode: default readout of ``score`` (``path`` or ``causal``; see the module docstring).
+    """
+
+    def __init__(
+        self,
+        experts: Sequence[np.ndarray],
+        aligner: str | dict[str, Any] | Aligner = "progress_dtw",
+        fusion: str | dict[str, Any] | ExpertFusion = "paper",
+        cameras: str | CameraFusion = "mean",
+        coordinate: str | Sequence[np.ndarray] = "time",
+        mode: Mode = "path",
+    ) -> None:
+        self.aligner = ALIGNERS.build(aligner)
+        if not callable(getattr(self.aligner, "align", None)):
+            raise ValueError(f"aligner: {self.aligner!r} has no align(query, expert) method")
+        self.fusion = FUSIONS.build(fusion)
+        if not callable(getattr(self.fusion, "fuse", None)):
+            raise ValueError(f"fusion: {self.fusion!r} has no fuse(progress, cost) method")
+        self.cameras = build_camera_fusion(cameras)
+        if mode not in ("path", "causal"):
+            raise ValueError(f"mode: {mode!r} is not supported; choose 'path' or 'causal'")
+        self.mode = mode
+        self.experts = self._check_experts(experts)
+        self.n_cameras, _, self.dim = self.experts[0].shape
+        # channels[k][e]: expert e's k-th channel, (M_e, d')
+        per_expert = [self.cameras.channels(e) for e in self.experts]
+        self.n_channels = per_expert[0].shape[0]
+        self.channels = [[np.ascontiguousarray(pe[k]) for pe in per_expert] for k in range(self.n_channels)]
+        self.candidates = [(e, k) for k in range(self.n_channels) for e in range(len(self.experts))]
+        self.coordinate = coordinate if isinstance(coordinate, str) else "labels"
+        self.coordinates = self._coordinates(coordinate)  # coordinates[k][e]: (M_e,)
+
+    # -- inputs ---------------------------------------------------------------------------------
+    @staticmethod
+    def _check_experts(experts: Sequence[np.ndarray]) -> list[np.ndarray]:
+        if isinstance(experts, np.ndarray) and experts.ndim in (2, 3):
+            raise ValueError(
+                f"experts: expected a list of (V, M, d) arrays; got one array of shape {experts.shape} "
+                f"(wrap a single expert in a list)"
+            )
+        out = []
+        for i, e in enumerate(experts):
+            a = _check_array(e, f"experts[{i}]")
+            if a.ndim == 2:
+                a = a[None]
+            if a.ndim != 3:
+                raise ValueError(
+                    f"experts[{i}]: expected shape (cameras, frames, dim) or (frames, dim); got {a.shape}"
+                )
+            if a.shape[1] < 2:
+                raise ValueError(
+                    f"experts[{i}]: {a.shape[1]} frame(s) (shape {a.shape}); an expert needs at least 2 frames "
+                    f"(its progress runs from frame 0 to frame M-1)"
+                )
+            if a.shape[0] == 0 or a.shape[2] == 0:
+                raise ValueError(f"experts[{i}]: empty camera or embedding axis (shape {a.shape})")
+            _check_finite(a, f"experts[{i}]")
+            if out and (a.shape[0], a.shape[2]) != (out[0].shape[0], out[0].shape[2]):
+                raise ValueError(
+                    f"experts[{i}]: shape {a.shape} has {a.shape[0]} camera(s) and dimension {a.shape[2]}, but "
+                    f"experts[0] has shape {out[0].shape}; all experts need the same cameras and dimension"
+                )
+            out.append(np.ascontiguousarray(a, dtype=np.float64))
+        if not out:
+            raise ValueError("experts: an empty list; at least one expert is needed")
+        return out
+
+    def _check_demo(self, demo: np.ndarray) -> np.ndarray:
+        a = _check_array(demo, "demo")
+        if a.ndim == 2 and self.n_cameras == 1:
+            a = a[None]
+        expected = f"({self.n_cameras}, T, {self.dim})" + (
+            f" or (T, {self.dim})" if self.n_cameras == 1 else ""
+        )
+        if a.ndim != 3 or a.shape[0] != self.n_cameras or a.shape[2] != self.dim:
+            raise ValueError(f"demo: shape {a.shape} does not match the experts; expected {expected}")
+        if a.shape[1] == 0:
+            raise ValueError(f"demo: an empty sequence (shape {a.shape}); at least 1 frame is needed")
+        _check_finite(a, "demo")
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    # -- coordinates ----------------------------------------------------------------------------
+    def _coordinates(self, coordinate: str | Sequence[np.ndarray]) -> list[list[np.ndarray]]:
+        lengths = [e.shape[1] for e in self.experts]
+        if not isinstance(coordinate, str):
+            labels = list(coordinate)
+            if len(labels) != len(self.experts):
+                raise ValueError(f"coordinate: {len(labels)} label arrays for {len(self.experts)} experts")
+            out = []
+            for i, (lab, m) in enumerate(zip(labels, lengths, strict=True)):
+                lab = np.asarray(lab, dtype=np.float64)
+                if lab.shape != (m,) or not np.all(np.isfinite(lab)):
+                    raise ValueError(
+                        f"coordinate[{i}]: expected {m} finite values (expert {i}'s frames); got shape {lab.shape}"
+                    )
+                out.append(lab)
+            return [out for _ in range(self.n_channels)]
+        if coordinate == "time":
+            times = [np.arange(m, dtype=np.float64) / (m - 1) for m in lengths]
+            return [times for _ in range(self.n_channels)]
+        if coordinate == "arc_length":
+            return [[_arc_length(y, i) for i, y in enumerate(chan)] for chan in self.channels]
+        if coordinate == "consensus":
+            return [_consensus(chan) for chan in self.channels]
+        raise ValueError(
+            f"coordinate: {coordinate!r} is not supported; choose one of {', '.join(COORDINATES)} "
+            f"or pass one (M_e,) array of labels per expert"
+        )
+
+    def _lookup(self, index: np.ndarray) -> np.ndarray:
+        """Candidates' coordinates at (fractional) expert indices (C, T), linearly interpolated."""
+        if not hasattr(self, "_flat"):
+            coords = [self.coordinates[k][e] for e, k in self.candidates]
+            self._flat = np.concatenate(coords)
+            self._off = np.cumsum([0] + [len(c) for c in coords[:-1]])[:, None]
+            self._last = np.array([len(c) - 1 for c in coords])[:, None]
+        lo = np.floor(index).astype(np.int64)
+        frac = index - lo
+        hi = np.minimum(lo + 1, self._last)
+        # (1 - frac) * a + frac * b is exactly a at integer indices, the common case
+        return (1.0 - frac) * self._flat[self._off + lo] + frac * self._flat[self._off + hi]
+
+    # -- offline --------------------------------------------------------------------------------
+    def score(self, demo: np.ndarray, mode: Mode | None = None) -> np.ndarray:
+        """Progress (T,) of every frame of ``demo`` (V, T, d), or (T, d) with one camera."""
+        return self.score_details(demo, mode).progress
+
+    def score_details(self, demo: np.ndarray, mode: Mode | None = None) -> ProgressDetails:
+        """``score`` with the per-candidate progress, matched indices, costs and the fusion's choice."""
+        mode = self.mode if mode is None else mode
+        if mode not in ("path", "causal"):
+            raise ValueError(f"mode: {mode!r} is not supported; choose 'path' or 'causal'")
+        x = self._check_demo(demo)
+        chans = self.cameras.channels(x)
+        t = x.shape[1]
+        c = len(self.candidates)
+        index = np.empty((c, t))
+        cost = np.empty((c, t))
+        if mode == "causal":
+            stream = self.stream()
+            for i in range(t):
+                idx, cst = stream._step_channels(chans[:, i, :])
+                index[:, i], cost[:, i] = idx, cst
+        else:
+            ne = len(self.experts)
+            for k in range(self.n_channels):
+                rows = _align_many(self.aligner, [chans[k]], self.channels[k])[0]
+                for e, a in enumerate(rows):
+                    index[k * ne + e] = a.expert_index(t)
+                    cost[k * ne + e] = a.cost / len(a.path)
+        return self._fuse(index, cost)
+
+    def _fuse(self, index: np.ndarray, cost: np.ndarray) -> ProgressDetails:
+        prog = self._lookup(index)
+        fused: Fused = self.fusion.fuse(prog, cost)
+        return ProgressDetails(
+            progress=np.asarray(fused.progress, dtype=np.float64).reshape(-1),
+            expert_progress=prog,
+            expert_index=index,
+            cost=cost,
+            kept=np.asarray(fused.kept, dtype=bool).reshape(prog.shape),
+            weights=np.asarray(fused.weights, dtype=np.float64).reshape(prog.shape),
+            candidates=list(self.candidates),
+        )
+
+    # -- streaming ------------------------------------------------------------------------------
+    def stream(self) -> ProgressStream:
+        """A fresh stream: ``.update(embedding (V, d)) -> progress`` one frame at a time."""
+        return ProgressStream(self)
+
+    def __repr__(self) -> str:
+        return (
+            f"ProgressEstimator({len(self.experts)} experts, aligner={self.aligner!r}, fusion={self.fusion!r}, "
+            f"cameras={self.cameras.name!r}, coordinate={self.coordinate!r}, mode={self.mode!r})"
+        )
+
+
+class ProgressStream:
+    """Streaming progress: feed one frame's embeddings at a time (causal, as in monitoring or RL)."""
+
+    def __init__(self, estimator: ProgressEstimator) -> None:
+        self.estimator = estimator
+        self._online: list[OnlineAligner] = [_online(estimator.aligner, chan) for chan in estimator.channels]
+        self.t = 0
+        #: the details of the last update (C candidates x 1 frame)
+        self.last: ProgressDetails | None = None
+
+    def reset(self) -> None:
+        """Start a new demo."""
+        for o in self._online:
+            o.reset()
+        self.t = 0
+        self.last = None
+
+    def _step_channels(self, chans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        idx, cost = zip(*(o.step(chans[k]) for k, o in enumerate(self._online)), strict=True)
+        self.t += 1
+        return np.concatenate(idx).astype(np.float64), np.concatenate(cost)
+
+    def update(self, embedding: np.ndarray) -> float:
+        """Consume frame ``t``'s embeddings (V, d) — or (d,) with one camera — and return its progress."""
+        est = self.estimator
+        a = _check_array(embedding, f"frame {self.t}")
+        if a.ndim == 1 and est.n_cameras == 1:
+            a = a[None]
+        if a.shape != (est.n_cameras, est.dim):
+            raise ValueError(
+                f"frame {self.t}: embedding of shape {a.shape}; expected ({est.n_cameras}, {est.dim})"
+            )
+        _check_finite(a, f"frame {self.t}")
+        idx, cost = self._step_channels(est.cameras.channels(a[:, None, :].astype(np.float64))[:, 0, :])
+        self.last = est._fuse(idx[:, None], cost[:, None])
+        return float(self.last.progress[0])
+
+
+def _align_many(aligner: Any, queries: list[np.ndarray], experts: list[np.ndarray]) -> list[list[Any]]:
+    if callable(getattr(aligner, "align_many", None)):
+        return aligner.align_many(queries, experts)
+    return [[aligner.align(q, e) for e in experts] for q in queries]
+
+
+def _online(aligner: Any, experts: list[np.ndarray]) -> OnlineAligner:
+    if callable(getattr(aligner, "online", None)):
+        return aligner.online(experts)
+    return PrefixOnlineAligner(aligner, experts)
+
+
+def _arc_length(y: np.ndarray, i: int) -> np.ndarray:
+    steps = np.linalg.norm(np.diff(y, axis=0), axis=1)
+    total = steps.sum()
+    if not total > 0:
+        warnings.warn(
+            f"coordinate='arc_length': expert {i}'s embedding never moves; its time fraction is used instead",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+        return np.arange(len(y), dtype=np.float64) / (len(y) - 1)
+    return np.concatenate([[0.0], np.cumsum(steps)]) / total
+
+
+def _consensus(experts: list[np.ndarray]) -> list[np.ndarray]:
+    """Each expert frame's mean time fraction over the experts (itself included), via canonical DTW."""
+    from foldlab.aligners.dtw import DTW
+
+    times = [np.arange(len(y), dtype=np.float64) / (len(y) - 1) for y in experts]
+    if len(experts) == 1:
+        return times
+    grid = DTW(step_pattern="symmetric2").align_many(experts, experts)
+    out = []
+    for e, y in enumerate(experts):
+        acc = np.zeros(len(y))
+        for f, other in enumerate(experts):
+            acc += grid[e][f].expert_index(len(y)) / (len(other) - 1)
+        c = np.maximum.accumulate(acc / len(experts))
+        out.append((c - c[0]) / (c[-1] - c[0]) if c[-1] > c[0] else times[e])
+    return out

@@ -1,0 +1,289 @@
+"""foldlab's aligners: the paper's aligner against brute force, online == offline, batch == single, errors."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from foldlab.aligners import DTW, Aligner, Alignment, OpenEndDTW, ProgressDTW
+from foldlab.aligners import kernels as K
+from foldlab.aligners.base import PrefixOnlineAligner
+from foldlab.registry import ALIGNERS
+
+PATTERNS = ["symmetric1", "symmetric2", "asymmetric"]
+
+
+def _local(x: np.ndarray, y: np.ndarray) -> list[list[float]]:
+    return [[math.dist(a, b) for b in y] for a in x]
+
+
+def progress_reference(x: np.ndarray, y: np.ndarray, s: int, open_begin: bool) -> tuple[float, list[int]]:
+    """The paper's aligner as a plain-Python dynamic programme (the spec, written the slow way)."""
+    c = _local(x, y)
+    n, m = len(x), len(y)
+    D = [[math.inf] * m for _ in range(n)]
+    B = [[-1] * m for _ in range(n)]
+    for j in range(m):
+        D[0][j] = c[0][j] if (open_begin or j == 0) else math.inf
+    for i in range(1, n):
+        for j in range(m):
+            best, arg = math.inf, -1
+            for k in range(max(0, j - s), min(m, j + s + 1)):
+                if D[i - 1][k] < best:
+                    best, arg = D[i - 1][k], k
+            D[i][j] = c[i][j] + best
+            B[i][j] = arg
+    end = min(range(m), key=lambda j: (D[n - 1][j], j))
+    path = [end]
+    for i in range(n - 1, 0, -1):
+        path.append(B[i][path[-1]])
+    return D[n - 1][end], path[::-1]
+
+
+def progress_exhaustive(x: np.ndarray, y: np.ndarray, s: int, open_begin: bool) -> float:
+    """The minimum over every admissible index sequence, enumerated (tiny cases only)."""
+    c = _local(x, y)
+    n, m = len(x), len(y)
+    best = math.inf
+    for seq in itertools.product(range(m), repeat=n):
+        if not open_begin and seq[0] != 0:
+            continue
+        if any(abs(a - b) > s for a, b in zip(seq, seq[1:], strict=False)):
+            continue
+        best = min(best, sum(c[i][j] for i, j in enumerate(seq)))
+    return best
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(1234)
+
+
+# -- the paper's aligner -------------------------------------------------------------------------
+@pytest.mark.parametrize("open_begin", [False, True])
+def test_progress_dtw_equals_exhaustive_enumeration(rng, open_begin):
+    for _ in range(25):
+        n, m, d = rng.integers(1, 5), rng.integers(2, 6), rng.integers(1, 4)
+        s = int(rng.integers(0, 3))
+        x, y = rng.normal(size=(n, d)), rng.normal(size=(m, d))
+        got = ProgressDTW(max_step=s, open_begin=open_begin, dtype="float64").align(x, y)
+        assert got.cost == pytest.approx(progress_exhaustive(x, y, s, open_begin), rel=1e-12)
+
+
+@pytest.mark.parametrize("open_begin", [False, True])
+def test_progress_dtw_equals_python_reference(rng, open_begin):
+    for _ in range(40):
+        n, m, d = rng.integers(1, 30), rng.integers(2, 30), rng.integers(1, 6)
+        s = int(rng.integers(0, 12))
+        x, y = rng.normal(size=(n, d)), rng.normal(size=(m, d))
+        got = ProgressDTW(max_step=s, open_begin=open_begin, dtype="float64").align(x, y)
+        cost, path = progress_reference(x, y, s, open_begin)
+        assert got.cost == pytest.approx(cost, rel=1e-12)
+        assert got.path[:, 1].tolist() == path
+        assert got.path[:, 0].tolist() == list(range(n))
+
+
+def test_progress_dtw_path_is_admissible_and_sums_to_cost(rng):
+    x, y = rng.normal(size=(50, 8)), rng.normal(size=(40, 8))
+    for s in (0, 1, 3, 10):
+        a = ProgressDTW(max_step=s, dtype="float64").align(x, y)
+        j = a.path[:, 1]
+        assert j[0] == 0 and np.all(np.abs(np.diff(j)) <= s) and j.min() >= 0 and j.max() < 40
+        assert a.cost == pytest.approx(np.linalg.norm(x - y[j], axis=1).sum(), rel=1e-12)
+
+
+def test_progress_dtw_follows_a_demo_that_goes_back():
+    # Expert: a ramp in 1-D. Query: up to the middle, then back down, then up again.
+    expert = np.linspace(0, 1, 41)[:, None]
+    query = np.concatenate(
+        [np.linspace(0, 0.5, 21), np.linspace(0.5, 0.25, 11)[1:], np.linspace(0.25, 1, 31)[1:]]
+    )[:, None]
+    j = ProgressDTW(max_step=3).align(query, expert).path[:, 1]
+    np.testing.assert_array_equal(j, np.rint(query[:, 0] * 40).astype(int))  # exact match frame by frame
+    assert np.any(np.diff(j) < 0)  # canonical DTW could not go back
+
+
+def test_progress_dtw_float32_close_to_float64(rng):
+    x, y = rng.normal(size=(60, 32)), rng.normal(size=(70, 32))
+    a32 = ProgressDTW(dtype="float32").align(x, y)
+    a64 = ProgressDTW(dtype="float64").align(x, y)
+    assert a32.cost == pytest.approx(a64.cost, rel=1e-5)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("open_begin", [False, True])
+def test_progress_online_equals_offline_bit_for_bit(rng, dtype, open_begin):
+    experts = [rng.normal(size=(m, 6)) for m in (25, 40, 2, 31)]
+    query = rng.normal(size=(30, 6))
+    aligner = ProgressDTW(max_step=4, open_begin=open_begin, dtype=dtype)
+    online = aligner.online(experts)
+    for t in range(len(query)):
+        idx, cost = online.step(query[t])
+        offline = [aligner.align(query[: t + 1], e) for e in experts]
+        assert idx.tolist() == [a.end for a in offline]
+        assert cost.tolist() == [a.cost for a in offline]  # the same kernels: identical, not just close
+    assert online.t == len(query)
+    online.reset()
+    idx, _ = online.step(query[0])
+    assert online.t == 1 and (open_begin or idx.tolist() == [0, 0, 0, 0])
+
+
+def test_progress_align_many_equals_align(rng):
+    queries = [rng.normal(size=(n, 5)) for n in (12, 30, 1)]
+    experts = [rng.normal(size=(m, 5)) for m in (20, 9)]
+    aligner = ProgressDTW(max_step=2)
+    many = aligner.align_many(queries, experts)
+    for q, row in zip(queries, many, strict=True):
+        for e, a in zip(experts, row, strict=True):
+            b = aligner.align(q, e)
+            assert a.cost == b.cost
+            np.testing.assert_array_equal(a.path, b.path)
+
+
+def test_window_min_equals_naive(rng):
+    for s in (0, 1, 2, 3, 7, 10, 50):
+        for m in (1, 2, 5, 33):
+            prev = rng.normal(size=m)
+            prev[rng.random(m) < 0.3] = np.inf
+            out = np.empty(m)
+            K.window_min(prev, s, out, np.empty(m + 2 * s), np.empty(m + 2 * s))
+            np.testing.assert_array_equal(out, [prev[max(0, j - s) : j + s + 1].min() for j in range(m)])
+
+
+# -- canonical DTW (the peer comparison is in test_aligners_peers.py) ------------------------------
+@pytest.mark.parametrize("pattern", PATTERNS)
+@pytest.mark.parametrize("window", [None, 6])
+def test_dtw_online_equals_offline_open_end(rng, pattern, window):
+    experts = [rng.normal(size=(m, 4)) for m in (15, 22)]
+    query = rng.normal(size=(18, 4))
+    closed = DTW(step_pattern=pattern, window=window)  # streams as its open-end twin
+    twin = OpenEndDTW(step_pattern=pattern, window=window)
+    online = closed.online(experts)
+    for t in range(len(query)):
+        idx, cost = online.step(query[t])
+        for e, expert in enumerate(experts):
+            try:
+                a = twin.align(query[: t + 1], expert)
+            except ValueError:  # the band leaves this prefix no admissible end
+                assert cost[e] == np.inf
+                continue
+            assert (idx[e], cost[e]) == (a.end, a.cost)
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_dtw_path_is_admissible_and_weighs_to_cost(rng, pattern):
+    x, y = rng.normal(size=(23, 3)), rng.normal(size=(31, 3))
+    a = DTW(step_pattern=pattern).align(x, y)
+    p = a.path
+    assert p[0].tolist() == [0, 0] and p[-1].tolist() == [22, 30]
+    steps = np.diff(p, axis=0)
+    allowed = {(1, 0), (1, 1), (1, 2)} if pattern == "asymmetric" else {(0, 1), (1, 0), (1, 1)}
+    assert {tuple(s) for s in steps} <= allowed
+    lc = np.linalg.norm(x[p[:, 0]] - y[p[:, 1]], axis=1)
+    weights = np.ones(len(p))
+    if pattern == "symmetric2":
+        weights[1:][(steps == 1).all(axis=1)] = 2.0
+    assert a.cost == pytest.approx((weights * lc).sum(), rel=1e-12)
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_dtw_align_many_equals_align(rng, pattern):
+    queries = [rng.normal(size=(n, 3)) for n in (7, 19)]
+    experts = [rng.normal(size=(m, 3)) for m in (11, 13, 4)]
+    for aligner in (DTW(step_pattern=pattern), DTW(step_pattern=pattern, open_end=True, window=15)):
+        many = aligner.align_many(queries, experts)
+        for q, row in zip(queries, many, strict=True):
+            for e, a in zip(experts, row, strict=True):
+                b = aligner.align(q, e)
+                assert a.cost == b.cost
+                np.testing.assert_array_equal(a.path, b.path)
+
+
+def test_dtw_of_identical_sequences_is_zero_on_the_diagonal(rng):
+    x = rng.normal(size=(20, 5))
+    a = DTW().align(x, x)
+    assert a.cost == 0.0
+    np.testing.assert_array_equal(a.path, np.stack([np.arange(20)] * 2, axis=1))
+
+
+# -- the generic defaults a plugin inherits --------------------------------------------------------
+class _OnlyAlign(Aligner):
+    """An aligner that implements align() only (as a minimal plugin would)."""
+
+    def __init__(self) -> None:
+        self.inner = ProgressDTW(max_step=3, dtype="float64")
+
+    def align(self, query: np.ndarray, expert: np.ndarray) -> Alignment:
+        return self.inner.align(query, expert)
+
+
+def test_generic_online_and_batch_defaults_match_the_builtin(rng):
+    experts = [rng.normal(size=(m, 4)) for m in (12, 17)]
+    query = rng.normal(size=(10, 4))
+    plugin = _OnlyAlign()
+    online = plugin.online(experts)
+    assert isinstance(online, PrefixOnlineAligner)
+    builtin = plugin.inner.online(experts)
+    for t in range(len(query)):
+        a, b = online.step(query[t]), builtin.step(query[t])
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+    many = plugin.align_many([query], experts)
+    assert [a.cost for a in many[0]] == [plugin.inner.align(query, e).cost for e in experts]
+
+
+# -- registry and errors -------------------------------------------------------------------------
+def test_registry_builds_the_documented_faces():
+    a = ALIGNERS.build("dtw", step_pattern="symmetric2", open_end=False, window=None)
+    assert isinstance(a, DTW) and a.window is None and not a.open_end
+    assert ALIGNERS.build("progress_dtw", max_step=10).max_step == 10
+    assert ALIGNERS.build({"name": "open_end_dtw", "window": 5}).open_end
+    assert {"dtw", "open_end_dtw", "progress_dtw"} <= set(ALIGNERS.list())
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda x, y: ProgressDTW().align(x[:0], y), "query: an empty sequence"),
+        (lambda x, y: ProgressDTW().align(x, y[:, :2]), "expert: embedding dimension 2"),
+        (lambda x, y: DTW().align(np.where(x > 1, np.nan, x), y), "query: non-finite value nan"),
+        (lambda x, y: DTW().align(x[0], y), "query: expected a 2-D array"),
+        (
+            lambda x, y: DTW(window=2).align(x, y[:5]),
+            r"N=10 and expert length M=5 .* \(needs window >= \|N - M\|\)",
+        ),
+        (lambda x, y: DTW(step_pattern="asymmetric").align(x[:3], y), r"needs M - 1 <= 2 \(N - 1\)"),
+        (lambda x, y: DTW().align_many([x], [y, y[:, :1]]), r"experts\[1\]: embedding dimension 1"),
+        (lambda x, y: ProgressDTW().online([y]).step(x[0, :2]), r"frame 0: expected shape \(3,\)"),
+        (lambda x, y: ProgressDTW().online([y]).step(np.full(3, np.inf)), "frame 0: non-finite"),
+    ],
+)
+def test_bad_input_is_named(rng, call, message):
+    x, y = rng.normal(size=(10, 3)) * 2, rng.normal(size=(12, 3))
+    with pytest.raises(ValueError, match=message):
+        call(x, y)
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: DTW(step_pattern="rabiner"), "step_pattern: 'rabiner' is not supported"),
+        (lambda: DTW(window=-1), "window: expected None or an integer >= 0"),
+        (lambda: ProgressDTW(max_step=-2), "max_step: expected an integer >= 0"),
+        (lambda: ProgressDTW(dtype="float16"), "dtype: 'float16' is not supported"),
+    ],
+)
+def test_bad_options_are_named(build, message):
+    with pytest.raises(ValueError, match=message):
+        build()
+
+
+def test_alignment_expert_index_averages_runs():
+    a = Alignment(1.0, np.array([[0, 0], [0, 1], [0, 2], [1, 3], [2, 3]], dtype=np.int64))
+    np.testing.assert_array_equal(a.expert_index(), [1.0, 3.0, 3.0])
+    assert a.end == 3
+    with pytest.raises(ValueError, match="unmatched"):
+        a.expert_index(4)

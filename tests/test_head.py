@@ -1,0 +1,92 @@
+"""The embedding head of Fig. 5: layer structure, spatial soft-argmax, Glorot init, normalisation."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from torch import nn
+
+from foldlab.models import EmbeddingHead, SpatialSoftArgmax
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    # Two cores shared by many processes: torch's intra-op threads then thrash (7x slower steps here).
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+
+def test_structure_matches_fig5() -> None:
+    head = EmbeddingHead(512, embedding_dim=32)
+    convs = [m for m in head.modules() if isinstance(m, nn.Conv2d)]
+    linears = [m for m in head.modules() if isinstance(m, nn.Linear)]
+    assert len(convs) == 4 and all(c.kernel_size == (3, 3) and c.stride == (1, 1) for c in convs)
+    assert convs[0].in_channels == 512
+    assert [(f.in_features, f.out_features) for f in linears] == [(2 * convs[-1].out_channels, 2048), (2048, 32)]
+    assert all(p.requires_grad for p in head.parameters())
+
+
+def test_spatial_soft_argmax_finds_peaks() -> None:
+    h, w = 7, 9
+    features = torch.zeros(1, 2, h, w)
+    features[0, 0, 2, 6] = 50.0  # a sharp peak: expected position = its grid coordinate
+    features[0, 1, 6, 0] = 50.0
+    xy = SpatialSoftArgmax(learnable=False)(features)[0]
+    xs, ys = torch.linspace(-1, 1, w), torch.linspace(-1, 1, h)
+    torch.testing.assert_close(xy, torch.stack([xs[6], ys[2], xs[0], ys[6]]), atol=1e-4, rtol=0)
+    # A flat map has its expectation in the middle.
+    torch.testing.assert_close(SpatialSoftArgmax()(torch.ones(3, 4, 5, 5)), torch.zeros(3, 8))
+
+
+def test_spatial_soft_argmax_temperature_sharpens_and_learns() -> None:
+    features = torch.zeros(1, 1, 1, 5)
+    features[0, 0, 0, 4] = 1.0
+    soft = SpatialSoftArgmax(temperature=10.0, learnable=False)(features)[0, 0]
+    sharp = SpatialSoftArgmax(temperature=0.05, learnable=False)(features)[0, 0]
+    assert 0 < soft < sharp and sharp == pytest.approx(1.0, abs=1e-3)
+    layer = SpatialSoftArgmax()
+    layer(features).sum().backward()
+    assert layer.log_temperature.grad is not None and layer.log_temperature.grad != 0
+
+
+def test_glorot_initialisation() -> None:
+    torch.manual_seed(0)
+    head = EmbeddingHead(64, embedding_dim=16, fc_dim=256)
+    for m in head.modules():
+        if isinstance(m, (nn.Conv2d, nn.Linear)):
+            fan_in, fan_out = nn.init._calculate_fan_in_and_fan_out(m.weight)
+            bound = math.sqrt(6.0 / (fan_in + fan_out))
+            assert m.weight.abs().max() <= bound and m.weight.abs().max() > 0.9 * bound
+            # uniform(-b, b) has std b / sqrt(3); PyTorch's default (kaiming_uniform a=sqrt 5) is far smaller.
+            assert m.weight.std().item() == pytest.approx(bound / math.sqrt(3), rel=0.15)
+            if m.bias is not None:
+                assert torch.count_nonzero(m.bias) == 0
+
+
+@pytest.mark.parametrize("normalize", [True, False])
+def test_output_shape_and_normalisation(normalize: bool) -> None:
+    torch.manual_seed(0)
+    head = EmbeddingHead(16, embedding_dim=8, fc_dim=64, normalize=normalize)
+    out = head(torch.randn(5, 16, 12, 12))
+    assert out.shape == (5, 8)
+    norms = out.norm(dim=1)
+    if normalize:
+        torch.testing.assert_close(norms, torch.ones(5))
+    else:
+        assert not torch.allclose(norms, torch.ones(5))
+    out.sum().backward()
+    assert all(p.grad is not None for p in head.parameters())
+
+
+def test_bad_arguments_are_clear_errors() -> None:
+    with pytest.raises(ValueError, match="conv_channels must be 4 positive ints"):
+        EmbeddingHead(16, conv_channels=(8, 8, 8))
+    with pytest.raises(ValueError, match="embedding_dim must be a positive int"):
+        EmbeddingHead(16, embedding_dim=0)
+    with pytest.raises(ValueError, match="temperature must be > 0"):
+        SpatialSoftArgmax(temperature=0.0)

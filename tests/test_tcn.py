@@ -1,0 +1,247 @@
+"""TCNModule with a real Lightning Trainer on tiny synthetic multi-camera batches (CPU, 32 px, small_cnn)."""
+
+from __future__ import annotations
+
+import lightning as L
+import pytest
+import torch
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+
+from foldlab.miners import Triplets
+from foldlab.models import TCN, TCNModule, triplet_margin_loss
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    # Two cores shared by many processes: torch's intra-op threads then thrash (7x slower steps here).
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+SIZE = 32
+FPS = 4.0
+T = 24  # frames per demo: 6 s
+TINY = {
+    "backbone": {"name": "small_cnn", "width": 8, "reduction": 4},  # 8 x 8 maps at 32 px
+    "fc_dim": 128,
+    "conv_channels": (16, 16, 16, 16),
+    "embedding_dim": 16,
+    "image_size": SIZE,
+    "eps_seconds": 0.5,
+    "margin": 0.2,
+    "lr": 3e-3,
+}
+
+
+def render(demo: int, frame: int, camera: int, g: torch.Generator) -> torch.Tensor:
+    """A bright square sliding left to right over the demo; camera 1 sees it mirrored, with another tint."""
+    img = torch.full((3, SIZE, SIZE), 0.2 + 0.1 * (demo % 3))
+    s = 8
+    x = round(frame / (T - 1) * (SIZE - s))
+    y = 4 + 3 * (demo % 4)
+    if camera == 1:
+        x = SIZE - s - x
+    img[:, y : y + s, x : x + s] = torch.tensor([0.9, 0.8 - 0.3 * camera, 0.3 + 0.4 * camera])[:, None, None]
+    return (img + 0.05 * torch.randn(img.shape, generator=g)).clamp(0, 1)
+
+
+def make_batches(n: int, seed: int, demos: int = 6, per_batch: int = 2, steps: int = 8) -> list[dict]:
+    """Time-contrastive batches as the data layer makes them: demos x time steps x all (2) cameras."""
+    g = torch.Generator().manual_seed(seed)
+    batches = []
+    for _ in range(n):
+        chosen = torch.randperm(demos, generator=g)[:per_batch].tolist()
+        images, demo, time, frame, camera = [], [], [], [], []
+        for k in chosen:
+            for f in torch.randperm(T, generator=g)[:steps].tolist():
+                for v in (0, 1):
+                    images.append(render(k, f, v, g))
+                    demo.append(k)
+                    frame.append(f)
+                    camera.append(v)
+                    time.append(f / FPS)
+        batches.append({
+            "images": torch.stack(images), "demo": torch.tensor(demo), "time": torch.tensor(time),
+            "frame": torch.tensor(frame), "camera": torch.tensor(camera),
+        })
+    return batches
+
+
+def loader(batches: list[dict]) -> torch.utils.data.DataLoader:
+    return torch.utils.data.DataLoader(batches, batch_size=None, shuffle=False)
+
+
+def trainer(**kwargs) -> L.Trainer:
+    defaults = {"accelerator": "cpu", "devices": 1, "logger": False, "enable_checkpointing": False,
+                "enable_progress_bar": False, "enable_model_summary": False, "num_sanity_val_steps": 0}
+    defaults.update(kwargs)
+    return L.Trainer(**defaults)
+
+
+@pytest.fixture(scope="module")
+def data() -> dict[str, list[dict]]:
+    return {"train": make_batches(12, seed=0), "val": make_batches(3, seed=99)}
+
+
+def test_training_improves_the_validation_metrics(data) -> None:
+    L.seed_everything(0)
+    model = TCNModule(**TINY)
+    t = trainer(max_steps=48, limit_val_batches=3)
+    before = t.validate(model, loader(data["val"]), verbose=False)[0]
+    t.fit(model, loader(data["train"]), loader(data["val"]))
+    logged = dict(t.callback_metrics)
+    after = t.validate(model, loader(data["val"]), verbose=False)[0]
+    # Seeded on CPU with one thread, so these are stable; seen: loss 0.18 -> 0.09, frac_pos_closer 0.0 -> 0.77.
+    assert after["val/loss"] < 0.8 * before["val/loss"], (before, after)
+    assert after["val/frac_pos_closer"] > before["val/frac_pos_closer"] + 0.4, (before, after)
+    assert after["val/frac_pos_closer"] >= 0.6, after
+    for key in ("train/loss", "train/semi_hard_triplets", "train/frac_pos_closer", "train/num_triplets"):
+        assert key in logged, key
+
+
+class Record(Callback):
+    def __init__(self) -> None:
+        self.progress: list[float] = []
+        self.first_step: int | None = None
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if self.first_step is None:
+            self.first_step = trainer.global_step
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        self.progress.append(pl_module.miner.progress)  # as set for this step (module hooks run after ours)
+
+
+def test_curriculum_follows_trainer_progress(data) -> None:
+    model = TCNModule(**TINY)
+    rec = Record()
+    trainer(max_steps=8, callbacks=[rec]).fit(model, loader(data["train"]))
+    assert rec.progress == pytest.approx([i / 8 for i in range(8)])
+    assert model.miner.difficulty > 0  # the default linear curriculum has left its start
+
+
+def _weights_after(steps: int, batches: list[dict]) -> list[torch.Tensor]:
+    L.seed_everything(123)
+    model = TCNModule(**TINY, miner="random")  # random mining draws from the seeded global RNG too
+    trainer(max_steps=steps).fit(model, loader(batches))
+    return [p.detach().clone() for p in model.state_dict().values()]
+
+
+def test_seeded_runs_are_reproducible(data) -> None:
+    a = _weights_after(5, data["train"])
+    b = _weights_after(5, data["train"])
+    assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+    L.seed_everything(124)
+    other = TCNModule(**TINY).state_dict()
+    assert not all(torch.equal(x, y) for x, y in zip(a, other.values(), strict=True))
+
+
+class Kill(Callback):
+    """Dies in the middle of an epoch, as a killed job would."""
+
+    def __init__(self, at_step: int) -> None:
+        self.at_step = at_step
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if trainer.global_step == self.at_step:
+            raise RuntimeError("killed")
+
+
+def test_resume_after_a_kill_mid_epoch_ends_at_the_same_step(tmp_path, data) -> None:
+    batches = data["train"][:4]  # 4 batches per epoch: step 3 is mid-epoch 0... and 6 is mid-epoch 1
+    L.seed_everything(1)
+    straight = TCNModule(**TINY)
+    t_straight = trainer(max_steps=6)
+    t_straight.fit(straight, loader(batches))
+
+    L.seed_everything(1)
+    ckpt = ModelCheckpoint(dirpath=tmp_path, every_n_train_steps=1, save_last=True, save_top_k=0)
+    with pytest.raises(RuntimeError, match="killed"):
+        trainer(max_steps=6, callbacks=[ckpt, Kill(3)], enable_checkpointing=True).fit(
+            TCNModule(**TINY), loader(batches)
+        )
+    last = tmp_path / "last.ckpt"
+    assert torch.load(last, weights_only=False)["global_step"] == 3
+
+    rec = Record()
+    resumed = TCNModule(**TINY)
+    t_resumed = trainer(max_steps=6, callbacks=[rec])
+    t_resumed.fit(resumed, loader(batches), ckpt_path=str(last))
+    assert rec.first_step == 3  # continued, not restarted
+    assert t_resumed.global_step == t_straight.global_step == 6
+    # The optimiser state came back too: Adam's step counter counts all 6 steps.
+    adam = t_resumed.optimizers[0].state_dict()["state"]
+    assert int(next(iter(adam.values()))["step"]) == 6
+
+
+def test_checkpoint_rebuilds_the_model_alone(tmp_path, data) -> None:
+    from foldlab.backbones import SmallCNN
+
+    weights = tmp_path / "backbone.pth"
+    torch.save(SmallCNN(width=8).state_dict(), weights)
+    cfg = dict(TINY, backbone={"name": "small_cnn", "width": 8, "pretrained": str(weights)})
+    model = TCNModule(**cfg)
+    t = trainer(max_steps=2)
+    t.fit(model, loader(data["train"]))
+    path = tmp_path / "model.ckpt"
+    t.save_checkpoint(path)
+    weights.unlink()  # the original pretrained file is not needed any more
+    loaded = TCNModule.load_from_checkpoint(path).eval()
+    assert loaded.hparams.image_size == SIZE and loaded.hparams.embedding_dim == 16
+    assert loaded.hparams.backbone["pretrained"] is False
+    model.eval()
+    x = data["val"][0]["images"]
+    torch.testing.assert_close(loaded.embed(x), model.embed(x))
+    assert model.hparams.backbone["pretrained"] == str(weights)  # the live module keeps its own spec
+
+
+def test_predict_and_embed(data) -> None:
+    model = TCNModule(**TINY).eval()
+    batch = data["val"][0]
+    out = trainer().predict(model, loader([batch]))[0]
+    assert out["embeddings"].shape == (32, 16)
+    torch.testing.assert_close(out["embeddings"].norm(dim=1), torch.ones(32))
+    assert torch.equal(out["frame"], batch["frame"])
+    emb = model.embed(batch["images"])
+    assert not emb.requires_grad
+    torch.testing.assert_close(emb, out["embeddings"])
+    tensor_out = trainer().predict(model, loader([batch["images"]]))[0]
+    torch.testing.assert_close(tensor_out, emb)
+
+
+def test_channels_last_gives_the_same_embeddings(data) -> None:
+    torch.manual_seed(0)
+    a = TCNModule(**TINY).eval()
+    b = TCNModule(**dict(TINY, channels_last=True)).eval()
+    b.load_state_dict(a.state_dict())
+    x = data["val"][0]["images"]
+    torch.testing.assert_close(a.embed(x), b.embed(x), atol=2e-4, rtol=1e-3)  # soft-argmax amplifies summation-order rounding
+
+
+def test_triplet_loss_values() -> None:
+    emb = torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0], [0.0, 0.5]], requires_grad=True)
+    trip = Triplets(torch.tensor([0, 0]), torch.tensor([1, 1]), torch.tensor([2, 3]))
+    # d_ap = 1; d_an = 4 -> [1 - 4 + 0.2]_+ = 0; d_an = 0.25 -> 1 - 0.25 + 0.2 = 0.95; mean 0.475.
+    loss = triplet_margin_loss(emb, trip, 0.2)
+    assert loss.item() == pytest.approx(0.475)
+    loss.backward()
+    assert emb.grad[2].abs().sum() == 0 and emb.grad[3].abs().sum() > 0
+    empty = Triplets(*(torch.zeros(0, dtype=torch.long),) * 3)
+    zero = triplet_margin_loss(emb, empty, 0.2)
+    assert zero.item() == 0 and zero.requires_grad
+
+
+def test_bad_batches_and_arguments_are_clear_errors(data) -> None:
+    model = TCNModule(**dict(TINY, image_size=64))
+    with pytest.raises(ValueError, match="batch images are 32x32 px but the model's image_size is 64"):
+        model.training_step(data["val"][0], 0)
+    with pytest.raises(KeyError, match=r"lacks \['time'\]"):
+        model.training_step({k: v for k, v in data["val"][0].items() if k != "time"}, 0)
+    with pytest.raises(ValueError, match="margin must be > 0"):
+        TCNModule(**dict(TINY, margin=0.0))
+    with pytest.raises(ValueError, match="images must be"):
+        TCN(model.model.backbone, model.model.head)(torch.zeros(2, 1, 32, 32))
+    with pytest.raises(KeyError, match="not registered"):
+        TCNModule(**dict(TINY, miner="semi_hardd"))
