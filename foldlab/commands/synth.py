@@ -1,0 +1,37 @@
+"""`foldlab synth`: generate the synthetic multi-camera folding dataset (DATA.md layout)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "generate a synthetic multi-camera shirt-folding dataset with ground-truth progress (DATA.md layout)"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add ``root``, ``--preset``, ``--seed``, ``--size``, ``--workers`` and ``--force``."""
+    parser.add_argument("root", help="output folder (must be missing or empty, unless --force)")
+    parser.add_argument(
+        "--preset",
+        choices=["quick", "default"],
+        default="default",
+        help="quick: 21 short 64 px demos (seconds, for tests); default: 60 train / 10 val / 24 test at 128 px",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="same seed, same dataset (default: 0)")
+    parser.add_argument("--size", type=int, default=None, help="frame side in pixels (default: the preset's)")
+    parser.add_argument(
+        "--workers", type=int, default=None, help="processes rendering demos in parallel (default: all CPUs)"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace an existing dataset written by foldlab synth at root"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Generate the dataset; a bad option or an existing folder raises ``SynthError`` (a ``FoldlabError``)."""
+    from foldlab.data.synth import generate
+
+    root = generate(
+        args.root, preset=args.preset, seed=args.seed, size=args.size, workers=args.workers, force=args.force
+    )
+    print(f"wrote synthetic dataset to {root}")
+    return 0

@@ -1,0 +1,339 @@
+"""Writing a synthetic dataset to disk in the DATA.md layout, demos rendered in parallel.
+
+::
+
+    <root>/<demo_id>/cam0.mp4 cam1.mp4 cam2.mp4   mp4v, 10 fps, size x size
+    <root>/<demo_id>/progress.csv                 frame,progress,phase
+    <root>/<demo_id>/meta.json                    fps, scenario, seed, index, split, shirt, phases, ...
+    <root>/experts.txt                            the clean nominal training demos (5%, at least 3)
+    <root>/splits.json                            train / val (nominal) and test (every scenario)
+    <root>/synth.json                             how it was generated (preset, seed, size, counts)
+
+Demo ``index`` of a dataset with ``seed`` draws everything from ``SeedSequence([seed, index])``, so a
+dataset is the same whatever the number of workers. It is built in ``<root>.partial-<pid>`` and renamed
+into place at the end: an interrupted run leaves no half-written ``root``.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import shutil
+import sys
+import warnings
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from foldlab.data.synth.render import CAMERAS, Scene, make_scene, render_cameras, render_world
+from foldlab.data.synth.scenarios import SCENARIOS, STEP_WEIGHTS, Script, build_script
+from foldlab.errors import FoldlabError
+
+__all__ = ["FPS", "PRESETS", "Job", "Preset", "SynthError", "build_demo", "generate", "plan", "render_demo"]
+
+FPS = 10
+GENERATOR_VERSION = 1
+
+
+class SynthError(FoldlabError):
+    """A synthetic dataset cannot be written where or as asked (existing folder, bad option)."""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """How many demos of each kind, at which frame size and length."""
+
+    train: int
+    val: int
+    test_nominal: int
+    test_per_scenario: int  # for every scenario other than nominal
+    size: int
+    frame_scale: float  # scales every segment's length (1.0: nominal demos of ~60-100 frames)
+    world_scale: float = 1.5  # world image side / frame side
+    expert_fraction: float = 0.05
+    min_experts: int = 3
+
+
+PRESETS: dict[str, Preset] = {
+    "quick": Preset(train=8, val=2, test_nominal=1, test_per_scenario=1, size=64, frame_scale=0.36),
+    "default": Preset(train=60, val=10, test_nominal=4, test_per_scenario=2, size=128, frame_scale=1.0),
+}
+
+
+@dataclass(frozen=True)
+class Job:
+    """One demo to render: its id, scenario, split and the index that seeds it."""
+
+    index: int
+    demo_id: str
+    scenario: str
+    split: str
+    variant: int
+    expert: bool
+
+
+def plan(preset: Preset) -> list[Job]:
+    """The demos of a dataset, in index order (experts first among the training demos)."""
+    n_exp = min(preset.train, max(preset.min_experts, round(preset.expert_fraction * preset.train)))
+    jobs: list[Job] = []
+    for i in range(preset.train):
+        jobs.append(Job(len(jobs), f"train_{i:03d}", "nominal", "train", i, i < n_exp))
+    for i in range(preset.val):
+        jobs.append(Job(len(jobs), f"val_{i:03d}", "nominal", "val", i, False))
+    for scenario in SCENARIOS:
+        n = preset.test_nominal if scenario == "nominal" else preset.test_per_scenario
+        for i in range(n):
+            jobs.append(Job(len(jobs), f"test_{scenario}_{i:02d}", scenario, "test", i, False))
+    return jobs
+
+
+def _round(x: float) -> float:
+    return round(float(x), 6)
+
+
+def build_demo(
+    job: Job, seed: int, size: int, frame_scale: float, world_scale: float = 1.5
+) -> tuple[Scene, Script, np.random.Generator]:
+    """A demo's scene, script and camera-noise generator, all drawn from ``SeedSequence([seed, job.index])``."""
+    world = int(round(size * world_scale))
+    scene_ss, script_ss, noise_ss = np.random.SeedSequence([seed, job.index]).spawn(3)
+    scene = make_scene(np.random.default_rng(scene_ss), job.scenario, world, size)
+    script = build_script(
+        job.scenario,
+        job.variant,
+        scene.shape,
+        world,
+        np.random.default_rng(script_ss),
+        frame_scale,
+        clean=job.expert,
+    )
+    return scene, script, np.random.default_rng(noise_ss)
+
+
+def render_demo(
+    out_dir: Path, job: Job, seed: int, size: int, frame_scale: float, world_scale: float = 1.5
+) -> int:
+    """Render one demo into ``out_dir`` (created); returns its frame count."""
+    scene, script, noise = build_demo(job, seed, size, frame_scale, world_scale)
+    out_dir.mkdir(parents=True)
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")
+    writers = []
+    for cam in CAMERAS:
+        path = out_dir / f"{cam}.mp4"
+        vw = cv2.VideoWriter(str(path), fourcc, float(FPS), (size, size))
+        if not vw.isOpened():
+            raise SynthError(
+                f"OpenCV cannot write {path} with codec 'mp4v'; this OpenCV build lacks an mp4 encoder"
+            )
+        writers.append(vw)
+    try:
+        for state in script.frames:
+            img, _ = render_world(scene, state, script.shoulders)
+            for vw, frame in zip(writers, render_cameras(scene, img, noise), strict=True):
+                vw.write(frame)
+    finally:
+        for vw in writers:
+            vw.release()
+    rows = ["frame,progress,phase"]
+    rows += [f"{t},{_round(s.progress):.6f},{s.phase}" for t, s in enumerate(script.frames)]
+    (out_dir / "progress.csv").write_text("\n".join(rows) + "\n")
+    phases: list[dict[str, Any]] = []
+    for t, s in enumerate(script.frames):
+        if phases and phases[-1]["phase"] == s.phase:
+            phases[-1]["end"] = t
+        else:
+            phases.append({"phase": s.phase, "start": t, "end": t})
+    meta = {
+        "fps": FPS,
+        "scenario": job.scenario,
+        "seed": seed,
+        "index": job.index,
+        "variant": job.variant % 2,
+        "split": job.split,
+        "expert": job.expert,
+        "clean": job.expert,
+        "num_frames": len(script.frames),
+        "size": size,
+        "cameras": list(CAMERAS),
+        "final_progress": _round(script.frames[-1].progress),
+        "max_progress": _round(max(s.progress for s in script.frames)),
+        "step_weights": STEP_WEIGHTS,
+        "phases": phases,
+        **scene.info,
+        "generator": f"foldlab.data.synth/{GENERATOR_VERSION}",
+    }
+    (out_dir / "meta.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    return len(script.frames)
+
+
+def _work(args: tuple[Path, Job, int, int, float, float]) -> tuple[str, int]:
+    root, job, seed, size, frame_scale, world_scale = args
+    return job.demo_id, render_demo(root / job.demo_id, job, seed, size, frame_scale, world_scale)
+
+
+def _init_worker() -> None:
+    cv2.setNumThreads(1)  # one demo per process; OpenCV's own threads would only contend for the cores
+
+
+def _context() -> multiprocessing.context.BaseContext:
+    """Worker processes that start clean: a fork of a process that has run OpenCV can deadlock in
+    OpenCV's thread pool, so fork from a fresh server that has only imported this module (else spawn)."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__])
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+def _main_importable() -> bool:
+    """Whether new worker processes can set up ``__main__`` (they re-run its file, if it has one)."""
+    main = sys.modules.get("__main__")
+    if getattr(getattr(main, "__spec__", None), "name", None):
+        return True
+    path = getattr(main, "__file__", None)
+    return path is None or os.path.isfile(path)
+
+
+def _check_root(root: Path, force: bool) -> bool:
+    """Whether ``root`` exists and will be replaced; raises where it must not be touched."""
+    if not root.exists():
+        return False
+    if not root.is_dir():
+        raise SynthError(f"synth output {root} exists and is not a folder; choose another path")
+    if not any(root.iterdir()):
+        return True
+    if not force:
+        raise SynthError(
+            f"synth output {root} exists and is not empty; pass --force (force=True) to replace it"
+        )
+    if not (root / "synth.json").is_file():
+        raise SynthError(
+            f"refusing to replace {root}: it has no synth.json, so it is not a dataset written by foldlab synth "
+            "(remove it yourself, or choose another path)"
+        )
+    return True
+
+
+def generate(
+    root: str | os.PathLike,
+    preset: str | Preset = "default",
+    seed: int = 0,
+    size: int | None = None,
+    workers: int | None = None,
+    force: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Generate a synthetic multi-camera folding dataset at ``root`` (DATA.md layout) and return its path.
+
+    Args:
+        root: output folder; must be missing or empty, or (with ``force``) an earlier ``foldlab synth``
+            output, which is replaced only once the new dataset is complete.
+        preset: ``"quick"`` (21 short 64 px demos, for tests), ``"default"`` (60 train, 10 val, 24 test at
+            128 px), or a :class:`Preset`.
+        seed: the same seed gives the same dataset (byte-identical csv/json, identical decoded frames).
+        size: frame side in pixels (default: the preset's).
+        workers: processes rendering demos in parallel (default: the CPUs available; 1 = in this process).
+        force: replace an existing dataset at ``root``.
+        progress: show a tqdm progress bar.
+    """
+    if isinstance(preset, str):
+        if preset not in PRESETS:
+            raise SynthError(f"unknown synth preset {preset!r}; accepted: {', '.join(PRESETS)}")
+        name, cfg = preset, PRESETS[preset]
+    elif isinstance(preset, Preset):
+        name, cfg = "custom", preset
+    else:
+        raise SynthError(f"synth preset must be a name ({', '.join(PRESETS)}) or a Preset, got {preset!r}")
+    if size is not None:
+        if int(size) != size or size < 32 or size > 1024 or size % 2:
+            # mp4v crops odd sides to the even size below, so the video would not be size x size
+            raise SynthError(f"synth --size must be an even integer from 32 to 1024 pixels, got {size!r}")
+        cfg = replace(cfg, size=int(size))
+    if workers is not None and (int(workers) != workers or workers < 1):
+        raise SynthError(f"synth --workers must be a positive integer, got {workers!r}")
+    if int(seed) != seed or seed < 0:
+        raise SynthError(f"synth --seed must be a non-negative integer, got {seed!r}")
+    root = Path(root).expanduser().absolute()
+    replacing = _check_root(root, force)
+    jobs = plan(cfg)
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    workers = max(1, min(int(workers), len(jobs)))
+    if workers > 1 and not _main_importable():
+        warnings.warn(
+            "foldlab synth: the main script cannot be re-imported by worker processes (code read from stdin?); "
+            "rendering in this process",
+            stacklevel=2,
+        )
+        workers = 1
+
+    partial = root.parent / f"{root.name}.partial-{os.getpid()}"
+    if partial.exists():  # left by a crashed earlier call of this very process
+        shutil.rmtree(partial)
+    partial.mkdir(parents=True)
+    try:
+        # the longest demos first, so that no worker is left with a long one at the end
+        order = sorted(
+            jobs, key=lambda j: (j.scenario not in ("speed", "fold_unfold", "two_people"), j.index)
+        )
+        tasks = [(partial, j, int(seed), cfg.size, cfg.frame_scale, cfg.world_scale) for j in order]
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(tasks), desc=f"synth {name}", unit="demo", disable=not progress, file=sys.stderr)
+        frames: dict[str, int] = {}
+        if workers == 1:
+            for t in tasks:
+                demo_id, n = _work(t)
+                frames[demo_id] = n
+                bar.update()
+        else:
+            # an executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging
+            with ProcessPoolExecutor(workers, mp_context=_context(), initializer=_init_worker) as ex:
+                futures = [ex.submit(_work, t) for t in tasks]
+                try:
+                    for fut in as_completed(futures):
+                        demo_id, n = fut.result()
+                        frames[demo_id] = n
+                        bar.update()
+                except BaseException:
+                    ex.shutdown(wait=True, cancel_futures=True)
+                    raise
+        bar.close()
+        splits = {s: [j.demo_id for j in jobs if j.split == s] for s in ("train", "val", "test")}
+        (partial / "splits.json").write_text(json.dumps(splits, indent=1) + "\n")
+        experts = [j.demo_id for j in jobs if j.expert]
+        (partial / "experts.txt").write_text(
+            "# clean nominal training demos (no pauses, steady speed), written by foldlab synth\n"
+            + "".join(f"{e}\n" for e in experts)
+        )
+        info = {
+            "generator": f"foldlab.data.synth/{GENERATOR_VERSION}",
+            "preset": name,
+            "config": asdict(cfg),
+            "seed": int(seed),
+            "fps": FPS,
+            "cameras": list(CAMERAS),
+            "scenarios": list(SCENARIOS),
+            "step_weights": STEP_WEIGHTS,
+            "num_demos": len(jobs),
+            "num_frames": sum(frames.values()),
+        }
+        (partial / "synth.json").write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+        if replacing and any(root.iterdir()):
+            old = root.parent / f"{root.name}.old-{os.getpid()}"
+            root.rename(old)
+            partial.rename(root)
+            shutil.rmtree(old)
+        else:
+            if replacing:
+                root.rmdir()  # empty
+            partial.rename(root)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    return root

@@ -1,0 +1,382 @@
+"""The one door to a trained model: checkpoint + frames -> per-frame embeddings (batched, cached).
+
+>>> emb = Embedder.from_checkpoint("runs/quickstart/checkpoints/last.ckpt")
+>>> emb.embed_frames(frames)            # (V, T, H, W, 3) uint8 RGB -> (V, T, d) float32
+>>> emb.embed_demo(index.demos["demo_007"])   # cached on disk by checkpoint content and demo files
+
+Loading checks what evaluators of other projects have got wrong: the model is put in eval mode, and every
+tensor of the checkpoint's ``state_dict`` is compared with the loaded model's, so that a silently
+re-initialised network cannot be evaluated by mistake. ``info`` records the checkpoint path, its content
+hash and global step; every metric that foldlab writes carries it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import tempfile
+import time
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from foldlab.errors import FoldlabError
+
+__all__ = ["CameraMismatchError", "CheckpointError", "Embedder", "EmbedderInfo", "file_sha256"]
+
+# Bump when the on-disk embedding format or the preprocessing changes, so old caches are not read.
+EMBED_CACHE_VERSION = 1
+
+
+class CheckpointError(FoldlabError):
+    """A checkpoint that cannot be used: missing, unreadable, not a TCNModule, or its weights did not load."""
+
+
+class CameraMismatchError(FoldlabError):
+    """Frames from a number of cameras other than the model was trained (and its experts recorded) with."""
+
+
+_HASHES: dict[tuple[str, int, int], str] = {}
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's content (memoised on path, size and mtime, so a checkpoint is read once)."""
+    p = Path(path).resolve()
+    st = p.stat()
+    key = (str(p), st.st_size, st.st_mtime_ns)
+    if key not in _HASHES:
+        h = hashlib.sha256()
+        with open(p, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+        _HASHES[key] = h.hexdigest()
+    return _HASHES[key]
+
+
+@dataclass
+class EmbedderInfo:
+    """Where an embedder's weights came from; written beside every metric."""
+
+    checkpoint: str | None
+    sha256: str | None
+    global_step: int | None
+    epoch: int | None
+    image_size: int
+    dim: int | None
+    cameras: list[str] | None
+    device: str
+    weights_checked: int = 0  # tensors compared with the checkpoint's state_dict
+    datamodule: dict[str, Any] = field(default_factory=dict)  # the data module's hparams (root, seed, ...)
+    datamodule_state: dict[str, Any] = field(default_factory=dict)  # its state_dict() (cameras, experts)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "checkpoint": self.checkpoint,
+            "sha256": self.sha256,
+            "global_step": self.global_step,
+            "epoch": self.epoch,
+            "image_size": self.image_size,
+            "dim": self.dim,
+            "cameras": self.cameras,
+            "device": self.device,
+            "weights_checked": self.weights_checked,
+        }
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]", "_", name)
+
+
+def _datamodule_state(ckpt: dict[str, Any]) -> dict[str, Any]:
+    """What a LightningDataModule's ``state_dict()`` saved (under its class name), if it looks like foldlab's."""
+    for key, value in ckpt.items():
+        if key in ("state_dict", "hyper_parameters", "datamodule_hyper_parameters", "optimizer_states",
+                   "lr_schedulers", "callbacks", "loops"):
+            continue
+        if isinstance(value, dict) and ("cameras" in value or "experts" in value):
+            return dict(value)
+    return {}
+
+
+def _training_cameras(ckpt: dict[str, Any]) -> list[str] | None:
+    """Camera names recorded at training time, wherever the model or data module put them."""
+    hp = ckpt.get("hyper_parameters") or {}
+    for key in ("cameras", "camera_names"):
+        if isinstance(hp.get(key), list | tuple) and hp[key]:
+            return [str(c) for c in hp[key]]
+    cams = _datamodule_state(ckpt).get("cameras")
+    if isinstance(cams, list | tuple) and cams:
+        return [str(c) for c in cams]
+    return None
+
+
+class Embedder:
+    """A trained embedding network in eval mode, with batching, resizing and an on-disk cache.
+
+    Args:
+        model: a module with ``embed(images (B, 3, H, W) float in [0, 1]) -> (B, d)``.
+        image_size: square input size the model was trained at (frames are resized to it, cv2.INTER_AREA).
+        device: torch device string.
+        batch_size: images per forward pass.
+        cache_dir: root of the embedding cache (default: ``$FOLDLAB_CACHE`` or ``~/.cache/foldlab``);
+            embeddings live in ``<cache_dir>/embeddings/<checkpoint hash>/``.
+        info: provenance (built by :meth:`from_checkpoint`).
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        image_size: int,
+        *,
+        device: str = "cpu",
+        batch_size: int = 128,
+        cache_dir: str | Path | None = None,
+        info: EmbedderInfo | None = None,
+    ) -> None:
+        import torch
+
+        self.model = model.to(device).eval()
+        self.image_size = int(image_size)
+        self.device = torch.device(device)
+        self.batch_size = int(batch_size)
+        if cache_dir is None:
+            from foldlab.data import default_cache_dir
+
+            cache_dir = default_cache_dir()
+        self.cache_dir = Path(cache_dir).expanduser()
+        self.info = info or EmbedderInfo(None, None, None, None, self.image_size, None, None, str(device))
+        # Accumulated cost of embedding, for the cost figures of EVALUATION.md.
+        self.seconds = 0.0
+        self.images = 0
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_checkpoint(
+        cls,
+        path: str | Path,
+        device: str = "cpu",
+        *,
+        batch_size: int = 128,
+        cache_dir: str | Path | None = None,
+    ) -> Embedder:
+        """Load a ``TCNModule`` checkpoint, put it in eval mode and check that its weights really loaded.
+
+        Raises :class:`CheckpointError` naming the file when it is missing, unreadable, not a TCNModule
+        checkpoint, or when a loaded tensor differs from the checkpoint's.
+        """
+        import torch
+
+        path = Path(path).expanduser()
+        if not path.is_file():
+            raise CheckpointError(f"{path}: checkpoint not found (pass --ckpt PATH to a .ckpt written by `foldlab fit`)")
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as exc:
+            raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {exc})") from exc
+        if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
+            raise CheckpointError(f"{path}: not a Lightning checkpoint (no 'state_dict' key)")
+        try:
+            from foldlab.models.tcn import TCNModule
+        except ImportError as exc:  # pragma: no cover - the model package is part of foldlab
+            raise CheckpointError(f"cannot import foldlab.models.tcn.TCNModule: {exc}") from exc
+        try:
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=".*weights_only.*")
+                model = TCNModule.load_from_checkpoint(path, map_location="cpu", weights_only=False)
+        except TypeError:
+            model = TCNModule.load_from_checkpoint(path, map_location="cpu")  # older Lightning: no weights_only
+        except Exception as exc:
+            raise CheckpointError(
+                f"{path}: cannot build a TCNModule from this checkpoint ({type(exc).__name__}: {exc})"
+            ) from exc
+        model.eval()
+        checked = _check_weights(model, ckpt["state_dict"], path)
+        hp = dict(ckpt.get("hyper_parameters") or {})
+        image_size = hp.get("image_size") or getattr(getattr(model, "hparams", {}), "get", lambda *_: None)(
+            "image_size"
+        )
+        dm = dict(ckpt.get("datamodule_hyper_parameters") or {})
+        if not image_size:
+            image_size = dm.get("image_size")
+        if not image_size:
+            raise CheckpointError(f"{path}: the checkpoint's hparams do not record image_size")
+        info = EmbedderInfo(
+            checkpoint=str(path.resolve()),
+            sha256=file_sha256(path),
+            global_step=ckpt.get("global_step"),
+            epoch=ckpt.get("epoch"),
+            image_size=int(image_size),
+            dim=hp.get("embedding_dim") or hp.get("dim"),
+            cameras=_training_cameras(ckpt),
+            device=str(device),
+            weights_checked=checked,
+            datamodule=dm,
+            datamodule_state=_datamodule_state(ckpt),
+        )
+        return cls(model, int(image_size), device=device, batch_size=batch_size, cache_dir=cache_dir, info=info)
+
+    # ------------------------------------------------------------------ cameras
+    def check_cameras(self, cameras: int | Sequence[str], expected: int | Sequence[str] | None = None,
+                      what: str = "input") -> None:
+        """Raise :class:`CameraMismatchError` when ``cameras`` (a count or names) differs in number from
+        ``expected`` (default: the training cameras recorded in the checkpoint, when recorded)."""
+        ref = expected if expected is not None else self.info.cameras
+        if ref is None:
+            return
+        n = cameras if isinstance(cameras, int) else len(cameras)
+        m = ref if isinstance(ref, int) else len(ref)
+        if n != m:
+            ref_names = "" if isinstance(ref, int) else f" ({', '.join(ref)})"
+            got = "" if isinstance(cameras, int) else f" ({', '.join(cameras)})"
+            raise CameraMismatchError(
+                f"{what} has {n} camera(s){got}, but the model was trained with {m}{ref_names}; give one video "
+                f"per training camera, in that order (or choose cameras with --cameras)"
+            )
+
+    # ------------------------------------------------------------------ embedding
+    def _prepare(self, frames: np.ndarray) -> np.ndarray:
+        import cv2
+
+        s = self.image_size
+        if frames.shape[1:3] == (s, s):
+            return frames
+        return np.stack([cv2.resize(np.ascontiguousarray(f), (s, s), interpolation=cv2.INTER_AREA) for f in frames])
+
+    def embed_images(self, images: np.ndarray) -> np.ndarray:
+        """(N, H, W, 3) uint8 RGB -> (N, d) float32 (resized to ``image_size``, batched, no grad)."""
+        import torch
+
+        images = np.asarray(images)
+        if images.ndim != 4 or images.shape[-1] != 3:
+            raise ValueError(f"expected images (N, H, W, 3) uint8 RGB; got shape {images.shape}")
+        if images.dtype != np.uint8:
+            raise ValueError(f"expected uint8 images (0..255); got dtype {images.dtype}")
+        start = time.perf_counter()
+        out = []
+        with torch.inference_mode():
+            for i in range(0, images.shape[0], self.batch_size):
+                chunk = self._prepare(images[i : i + self.batch_size])
+                x = torch.from_numpy(np.ascontiguousarray(chunk)).to(self.device)
+                x = x.permute(0, 3, 1, 2).float().div_(255.0)
+                out.append(self.model.embed(x).float().cpu().numpy())
+        self.seconds += time.perf_counter() - start
+        self.images += images.shape[0]
+        if not out:
+            dim = self.info.dim or 0
+            return np.zeros((0, dim), np.float32)
+        result = np.concatenate(out).astype(np.float32, copy=False)
+        if self.info.dim is None:
+            self.info.dim = int(result.shape[1])
+        return result
+
+    def embed_frames(self, frames: np.ndarray) -> np.ndarray:
+        """(V, T, H, W, 3) uint8 RGB frames of V cameras -> (V, T, d) float32 embeddings."""
+        frames = np.asarray(frames)
+        if frames.ndim != 5:
+            raise ValueError(f"expected frames (V, T, H, W, 3); got shape {frames.shape}")
+        V, T = frames.shape[:2]
+        flat = self.embed_images(frames.reshape(V * T, *frames.shape[2:]))
+        return flat.reshape(V, T, -1)
+
+    # ------------------------------------------------------------------ cache
+    def cache_key(self, demo: Any) -> str:
+        """Hash of the checkpoint content, the preprocessing and the demo's files (path, size, mtime)."""
+        from foldlab.data.layout import frame_files
+
+        h = hashlib.sha256(
+            f"v{EMBED_CACHE_VERSION}|{self.info.sha256 or id(self.model)}|{self.image_size}|{demo.num_frames}".encode()
+        )
+        for cam, src in demo.cameras.items():
+            src = Path(src)
+            files = frame_files(src) if src.is_dir() else [src]
+            h.update(f"|{cam}".encode())
+            for f in files:
+                st = f.stat()
+                h.update(f"|{f.resolve()}|{st.st_size}|{st.st_mtime_ns}".encode())
+        return h.hexdigest()[:24]
+
+    def cache_path(self, demo: Any) -> Path:
+        """Where ``demo``'s embeddings are cached for this checkpoint."""
+        model_dir = (self.info.sha256 or f"unsaved-{id(self.model)}")[:16]
+        return self.cache_dir / "embeddings" / model_dir / f"{_safe(demo.id)}-{self.cache_key(demo)}.npy"
+
+    def embed_demo(self, demo: Any, *, frames: np.ndarray | None = None, use_cache: bool = True) -> np.ndarray:
+        """A :class:`foldlab.data.Demo`'s embeddings, (V, T, d) float32, cameras in ``demo.cameras`` order.
+
+        Read from the cache when this checkpoint has embedded these files before; otherwise decoded
+        (or taken from ``frames``, (V, T, H, W, 3)), embedded and written atomically to the cache.
+        Only checkpoints loaded from a file are cached.
+        """
+        self.check_cameras(list(demo.cameras), what=f"demo {demo.id} ({demo.path})")
+        cacheable = use_cache and self.info.sha256 is not None
+        path = self.cache_path(demo) if cacheable else None
+        if path is not None and path.exists():
+            try:
+                arr = np.load(path)
+                if arr.shape[:2] == (len(demo.cameras), demo.num_frames) and arr.dtype == np.float32:
+                    return arr
+            except (OSError, ValueError, EOFError):
+                pass  # a damaged cache file is rebuilt below
+        if frames is None:
+            from foldlab.data import read_demo_frames
+
+            frames = read_demo_frames(demo, size=self.image_size)
+        emb = self.embed_frames(frames)
+        if path is not None:
+            _atomic_save(path, emb)
+            meta = path.with_suffix(".json")
+            if not meta.exists():
+                _atomic_write_text(meta, json.dumps({"demo": demo.id, "path": str(demo.path), **self.info.to_dict()}))
+        return emb
+
+    def ms_per_image(self) -> float:
+        """Mean milliseconds per embedded image so far (nan before the first)."""
+        return 1000.0 * self.seconds / self.images if self.images else float("nan")
+
+
+def _check_weights(model: Any, state_dict: dict[str, Any], path: Path) -> int:
+    """Compare every checkpoint tensor with the model's; raise when one is missing or differs."""
+    import torch
+
+    loaded = model.state_dict()
+    missing = [k for k in state_dict if k not in loaded]
+    if missing:
+        raise CheckpointError(f"{path}: {len(missing)} checkpoint tensors have no place in the model, e.g. {missing[:3]}")
+    for key, value in state_dict.items():
+        if not isinstance(value, torch.Tensor):
+            continue
+        mine = loaded[key].detach().cpu()
+        if mine.shape != value.shape or not torch.equal(mine, value.cpu().to(mine.dtype)):
+            raise CheckpointError(f"{path}: tensor {key!r} of the loaded model differs from the checkpoint's")
+    if not state_dict:
+        raise CheckpointError(f"{path}: the checkpoint's state_dict is empty")
+    return len(state_dict)
+
+
+def _atomic_save(path: Path, array: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.save(f, array)
+        os.replace(tmp, path)  # readers see the old file or the complete new one, never a partial one
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
