@@ -13,7 +13,7 @@ evaluate_args:
 trainer:
   accelerator: cpu
   devices: 1
-  max_steps: 1200
+  max_steps: 800
   val_check_interval: 200         # validate every 200 steps (the sampler's epochs are long)
   check_val_every_n_epoch: null
   log_every_n_steps: 10
@@ -40,6 +40,8 @@ trainer:
 model:
   backbone: {name: small_cnn}
   embedding_dim: 32
+  conv_channels: [64, 64, 32, 32]   # lighter than the paper's head (CPU); configs/paper.yaml keeps Fig. 5's sizes
+  fc_dim: 512
   miner: {name: semi_hard}
   margin: 0.2
   eps_seconds: 1.0

@@ -254,9 +254,9 @@ class Embedder:
 
         images = np.asarray(images)
         if images.ndim != 4 or images.shape[-1] != 3:
-            raise ValueError(f"expected images (N, H, W, 3) uint8 RGB; got shape {images.shape}")
+            raise FoldlabError(f"expected images (N, H, W, 3) uint8 RGB; got shape {images.shape}")
         if images.dtype != np.uint8:
-            raise ValueError(f"expected uint8 images (0..255); got dtype {images.dtype}")
+            raise FoldlabError(f"expected uint8 images (0..255); got dtype {images.dtype}")
         start = time.perf_counter()
         out = []
         with torch.inference_mode():
@@ -279,7 +279,7 @@ class Embedder:
         """(V, T, H, W, 3) uint8 RGB frames of V cameras -> (V, T, d) float32 embeddings."""
         frames = np.asarray(frames)
         if frames.ndim != 5:
-            raise ValueError(f"expected frames (V, T, H, W, 3); got shape {frames.shape}")
+            raise FoldlabError(f"expected frames (V, T, H, W, 3); got shape {frames.shape}")
         V, T = frames.shape[:2]
         flat = self.embed_images(frames.reshape(V * T, *frames.shape[2:]))
         return flat.reshape(V, T, -1)

@@ -37,6 +37,7 @@ from typing import Any, Literal
 import numpy as np
 
 from foldlab.aligners.base import Aligner, OnlineAligner, PrefixOnlineAligner
+from foldlab.errors import FoldlabError
 from foldlab.fusion.cameras import CameraFusion, build_camera_fusion
 from foldlab.fusion.experts import ExpertFusion, Fused
 from foldlab.registry import ALIGNERS, FUSIONS
@@ -67,14 +68,14 @@ class ProgressDetails:
 def _check_array(arr: Any, name: str) -> np.ndarray:
     a = np.asarray(arr)
     if a.dtype.kind not in "fiu":
-        raise ValueError(f"{name}: expected a float array; got dtype {a.dtype} (shape {a.shape})")
+        raise FoldlabError(f"{name}: expected a float array; got dtype {a.dtype} (shape {a.shape})")
     return a
 
 
 def _check_finite(a: np.ndarray, name: str) -> None:
     if not np.all(np.isfinite(a)):
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
-        raise ValueError(
+        raise FoldlabError(
             f"{name}: non-finite value {a[bad]} at index {bad} (shape {a.shape}); embeddings must be finite"
         )
 
@@ -104,13 +105,13 @@ class ProgressEstimator:
     ) -> None:
         self.aligner = ALIGNERS.build(aligner)
         if not callable(getattr(self.aligner, "align", None)):
-            raise ValueError(f"aligner: {self.aligner!r} has no align(query, expert) method")
+            raise FoldlabError(f"aligner: {self.aligner!r} has no align(query, expert) method")
         self.fusion = FUSIONS.build(fusion)
         if not callable(getattr(self.fusion, "fuse", None)):
-            raise ValueError(f"fusion: {self.fusion!r} has no fuse(progress, cost) method")
+            raise FoldlabError(f"fusion: {self.fusion!r} has no fuse(progress, cost) method")
         self.cameras = build_camera_fusion(cameras)
         if mode not in ("path", "causal"):
-            raise ValueError(f"mode: {mode!r} is not supported; choose 'path' or 'causal'")
+            raise FoldlabError(f"mode: {mode!r} is not supported; choose 'path' or 'causal'")
         self.mode = mode
         self.experts = self._check_experts(experts)
         self.n_cameras, _, self.dim = self.experts[0].shape
@@ -126,7 +127,7 @@ class ProgressEstimator:
     @staticmethod
     def _check_experts(experts: Sequence[np.ndarray]) -> list[np.ndarray]:
         if isinstance(experts, np.ndarray) and experts.ndim in (2, 3):
-            raise ValueError(
+            raise FoldlabError(
                 f"experts: expected a list of (V, M, d) arrays; got one array of shape {experts.shape} "
                 f"(wrap a single expert in a list)"
             )
@@ -136,25 +137,25 @@ class ProgressEstimator:
             if a.ndim == 2:
                 a = a[None]
             if a.ndim != 3:
-                raise ValueError(
+                raise FoldlabError(
                     f"experts[{i}]: expected shape (cameras, frames, dim) or (frames, dim); got {a.shape}"
                 )
             if a.shape[1] < 2:
-                raise ValueError(
+                raise FoldlabError(
                     f"experts[{i}]: {a.shape[1]} frame(s) (shape {a.shape}); an expert needs at least 2 frames "
                     f"(its progress runs from frame 0 to frame M-1)"
                 )
             if a.shape[0] == 0 or a.shape[2] == 0:
-                raise ValueError(f"experts[{i}]: empty camera or embedding axis (shape {a.shape})")
+                raise FoldlabError(f"experts[{i}]: empty camera or embedding axis (shape {a.shape})")
             _check_finite(a, f"experts[{i}]")
             if out and (a.shape[0], a.shape[2]) != (out[0].shape[0], out[0].shape[2]):
-                raise ValueError(
+                raise FoldlabError(
                     f"experts[{i}]: shape {a.shape} has {a.shape[0]} camera(s) and dimension {a.shape[2]}, but "
                     f"experts[0] has shape {out[0].shape}; all experts need the same cameras and dimension"
                 )
             out.append(np.ascontiguousarray(a, dtype=np.float64))
         if not out:
-            raise ValueError("experts: an empty list; at least one expert is needed")
+            raise FoldlabError("experts: an empty list; at least one expert is needed")
         return out
 
     def _check_demo(self, demo: np.ndarray) -> np.ndarray:
@@ -165,9 +166,9 @@ class ProgressEstimator:
             f" or (T, {self.dim})" if self.n_cameras == 1 else ""
         )
         if a.ndim != 3 or a.shape[0] != self.n_cameras or a.shape[2] != self.dim:
-            raise ValueError(f"demo: shape {a.shape} does not match the experts; expected {expected}")
+            raise FoldlabError(f"demo: shape {a.shape} does not match the experts; expected {expected}")
         if a.shape[1] == 0:
-            raise ValueError(f"demo: an empty sequence (shape {a.shape}); at least 1 frame is needed")
+            raise FoldlabError(f"demo: an empty sequence (shape {a.shape}); at least 1 frame is needed")
         _check_finite(a, "demo")
         return np.ascontiguousarray(a, dtype=np.float64)
 
@@ -177,12 +178,12 @@ class ProgressEstimator:
         if not isinstance(coordinate, str):
             labels = list(coordinate)
             if len(labels) != len(self.experts):
-                raise ValueError(f"coordinate: {len(labels)} label arrays for {len(self.experts)} experts")
+                raise FoldlabError(f"coordinate: {len(labels)} label arrays for {len(self.experts)} experts")
             out = []
             for i, (lab, m) in enumerate(zip(labels, lengths, strict=True)):
                 lab = np.asarray(lab, dtype=np.float64)
                 if lab.shape != (m,) or not np.all(np.isfinite(lab)):
-                    raise ValueError(
+                    raise FoldlabError(
                         f"coordinate[{i}]: expected {m} finite values (expert {i}'s frames); got shape {lab.shape}"
                     )
                 out.append(lab)
@@ -194,7 +195,7 @@ class ProgressEstimator:
             return [[_arc_length(y, i) for i, y in enumerate(chan)] for chan in self.channels]
         if coordinate == "consensus":
             return [_consensus(chan) for chan in self.channels]
-        raise ValueError(
+        raise FoldlabError(
             f"coordinate: {coordinate!r} is not supported; choose one of {', '.join(COORDINATES)} "
             f"or pass one (M_e,) array of labels per expert"
         )
@@ -221,7 +222,7 @@ class ProgressEstimator:
         """``score`` with the per-candidate progress, matched indices, costs and the fusion's choice."""
         mode = self.mode if mode is None else mode
         if mode not in ("path", "causal"):
-            raise ValueError(f"mode: {mode!r} is not supported; choose 'path' or 'causal'")
+            raise FoldlabError(f"mode: {mode!r} is not supported; choose 'path' or 'causal'")
         x = self._check_demo(demo)
         chans = self.cameras.channels(x)
         t = x.shape[1]
@@ -296,7 +297,7 @@ class ProgressStream:
         if a.ndim == 1 and est.n_cameras == 1:
             a = a[None]
         if a.shape != (est.n_cameras, est.dim):
-            raise ValueError(
+            raise FoldlabError(
                 f"frame {self.t}: embedding of shape {a.shape}; expected ({est.n_cameras}, {est.dim})"
             )
         _check_finite(a, f"frame {self.t}")

@@ -106,7 +106,7 @@ class Registry:
             if not key or not isinstance(key, str):
                 raise RegistryError(f"{self.name}: cannot register {target!r} without a name")
             old = self._entries.get(key)
-            if old is not None and not force and old.factory is not target:
+            if old is not None and not force and not _same_definition(old.factory, target):
                 raise RegistryError(
                     f"{self.name}: the name {key!r} is already registered (from {old.source}); "
                     f"pass force=True to override it, or choose another name"
@@ -226,6 +226,13 @@ class Registry:
             ) from exc
 
 
+def _same_definition(a: Any, b: Any) -> bool:
+    # The same class defined again by a re-import of its module (a plugin file loaded by path and
+    # imported by a class_path, importlib.reload) replaces itself rather than clashing.
+    key = lambda o: (getattr(o, "__module__", None), getattr(o, "__qualname__", None))  # noqa: E731
+    return a is b or key(a) == key(b)
+
+
 def _source_of(obj: Any) -> str:
     module = getattr(obj, "__module__", "") or ""
     return BUILTIN if module.split(".")[0] == "foldlab" else f"module {module}"
@@ -293,9 +300,7 @@ def load_plugin_file(path: str | os.PathLike[str]) -> bool:
     if not file.is_file():
         _report(name, str(file), FileNotFoundError("no such plugin file"))
         return False
-    # Files under ./plugins/ are imported as `plugins.<stem>` so that a class_path naming them is the same class.
-    cwd = Path.cwd().resolve()
-    module_name = f"plugins.{name}" if file.parent == cwd / "plugins" else f"foldlab_plugin_{name}"
+    module_name = _module_name_for(file)
     _ensure_cwd_on_path()
     existing = sys.modules.get(module_name)
     if existing is not None and Path(getattr(existing, "__file__", "") or "").resolve() == file:
@@ -319,6 +324,19 @@ def load_plugin_file(path: str | os.PathLike[str]) -> bool:
     _loaded_files.add(file)
     _loaded_plugin_locations.append(str(file))
     return True
+
+
+def _module_name_for(file: Path) -> str:
+    """The name a plugin file is imported under: its importable dotted name where it has one (so that a
+    ``class_path`` naming it finds the same module), else a private ``foldlab_plugin_<stem>``."""
+    for entry in [os.getcwd(), *sys.path]:
+        try:
+            rel = file.with_suffix("").relative_to(Path(entry or ".").resolve())
+        except (ValueError, OSError):
+            continue
+        if rel.parts and all(part.isidentifier() for part in rel.parts):
+            return ".".join(rel.parts)
+    return f"foldlab_plugin_{file.stem}"
 
 
 def _plugin_files(location: str | os.PathLike[str]) -> list[Path]:

@@ -133,7 +133,8 @@ def run_lightning(argv: list[str]) -> None:
     """Run a LightningCLI subcommand (``fit`` ...) from command-line arguments."""
     _prepare_environment()
     load_plugins(plugins_named_in(argv))
-    _cli_class()(args=argv, **_cli_kwargs())
+    # LightningCLI warns when given args equal to sys.argv: let it read them itself then.
+    _cli_class()(args=None if argv == sys.argv[1:] else argv, **_cli_kwargs())
 
 
 def build_cli(config: dict[str, Any], *, subcommand: str | None = None, run: bool = False) -> Any:

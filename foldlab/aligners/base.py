@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from foldlab.errors import FoldlabError
+
 __all__ = [
     "Aligner",
     "Alignment",
@@ -64,7 +66,7 @@ class Alignment:
         sums = np.bincount(q, weights=self.path[:, 1].astype(np.float64), minlength=n)
         counts = np.bincount(q, minlength=n)
         if np.any(counts[:n] == 0):
-            raise ValueError(
+            raise FoldlabError(
                 f"the path leaves query frames unmatched; it covers {np.count_nonzero(counts)} of {n}"
             )
         return sums[:n] / counts[:n]
@@ -78,19 +80,19 @@ def as_sequence(array: object, name: str, *, min_len: int = 1, dim: int | None =
     """
     arr = np.asarray(array)
     if arr.dtype.kind not in "fiu":
-        raise ValueError(f"{name}: expected a float array (frames, dim); got dtype {arr.dtype}")
+        raise FoldlabError(f"{name}: expected a float array (frames, dim); got dtype {arr.dtype}")
     if arr.ndim != 2:
-        raise ValueError(f"{name}: expected a 2-D array (frames, dim); got shape {arr.shape}")
+        raise FoldlabError(f"{name}: expected a 2-D array (frames, dim); got shape {arr.shape}")
     if arr.shape[0] < min_len:
         what = "an empty sequence" if arr.shape[0] == 0 else f"{arr.shape[0]} frame(s)"
-        raise ValueError(f"{name}: {what} (shape {arr.shape}); at least {min_len} frame(s) are needed")
+        raise FoldlabError(f"{name}: {what} (shape {arr.shape}); at least {min_len} frame(s) are needed")
     if arr.shape[1] == 0:
-        raise ValueError(f"{name}: embeddings of dimension 0 (shape {arr.shape})")
+        raise FoldlabError(f"{name}: embeddings of dimension 0 (shape {arr.shape})")
     if dim is not None and arr.shape[1] != dim:
-        raise ValueError(f"{name}: embedding dimension {arr.shape[1]} (shape {arr.shape}) but expected {dim}")
+        raise FoldlabError(f"{name}: embedding dimension {arr.shape[1]} (shape {arr.shape}) but expected {dim}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(
+        raise FoldlabError(
             f"{name}: non-finite value {arr[tuple(bad)]} at frame {bad[0]}, coordinate {bad[1]} "
             f"(shape {arr.shape}); embeddings must be finite"
         )
@@ -100,17 +102,17 @@ def as_sequence(array: object, name: str, *, min_len: int = 1, dim: int | None =
 def as_sequences(arrays: object, name: str, *, min_len: int = 1, dim: int | None = None) -> list[np.ndarray]:
     """``as_sequence`` over a non-empty list; also checks that all share one dimension."""
     if isinstance(arrays, np.ndarray) and arrays.ndim == 2:
-        raise ValueError(
+        raise FoldlabError(
             f"{name}: expected a list of (frames, dim) arrays; got one array of shape {arrays.shape}"
         )
     seqs = list(arrays)  # type: ignore[call-overload]
     if not seqs:
-        raise ValueError(f"{name}: an empty list; at least one sequence is needed")
+        raise FoldlabError(f"{name}: an empty list; at least one sequence is needed")
     out = [as_sequence(a, f"{name}[{i}]", min_len=min_len, dim=dim) for i, a in enumerate(seqs)]
     dim = dim if dim is not None else out[0].shape[1]
     for i, a in enumerate(out):
         if a.shape[1] != dim:
-            raise ValueError(
+            raise FoldlabError(
                 f"{name}[{i}]: embedding dimension {a.shape[1]} (shape {a.shape}) but {name}[0] has {dim}"
             )
     return out
@@ -144,9 +146,9 @@ class OnlineAligner(abc.ABC):
     def _check_frame(self, frame: object) -> np.ndarray:
         x = np.asarray(frame)
         if x.ndim != 1 or x.shape[0] != self.dim:
-            raise ValueError(f"frame {self.t}: expected shape ({self.dim},); got {x.shape}")
+            raise FoldlabError(f"frame {self.t}: expected shape ({self.dim},); got {x.shape}")
         if not np.all(np.isfinite(x)):
-            raise ValueError(
+            raise FoldlabError(
                 f"frame {self.t}: non-finite embedding value(s) at {np.flatnonzero(~np.isfinite(x))[:5]}"
             )
         return x

@@ -34,6 +34,7 @@ from foldlab.aligners.base import (
     pack_queries,
     pack_sequences,
 )
+from foldlab.errors import FoldlabError
 from foldlab.registry import ALIGNERS
 
 __all__ = ["DTW", "DTWOnline", "OpenEndDTW"]
@@ -44,7 +45,7 @@ _DTYPES = {"float64": np.float64, "float32": np.float32}
 
 def _dtype(name: str) -> type:
     if name not in _DTYPES:
-        raise ValueError(f"dtype: {name!r} is not supported; choose one of {sorted(_DTYPES)}")
+        raise FoldlabError(f"dtype: {name!r} is not supported; choose one of {sorted(_DTYPES)}")
     return _DTYPES[name]
 
 
@@ -68,11 +69,11 @@ class DTW(Aligner):
         dtype: Literal["float64", "float32"] = "float64",
     ) -> None:
         if step_pattern not in K.STEP_PATTERNS:
-            raise ValueError(
+            raise FoldlabError(
                 f"step_pattern: {step_pattern!r} is not supported; choose one of {sorted(K.STEP_PATTERNS)}"
             )
         if window is not None and (int(window) != window or window < 0):
-            raise ValueError(f"window: expected None or an integer >= 0 (frames); got {window!r}")
+            raise FoldlabError(f"window: expected None or an integer >= 0 (frames); got {window!r}")
         self.step_pattern = step_pattern
         self.open_end = bool(open_end)
         self.window = None if window is None else int(window)

@@ -38,6 +38,7 @@ from foldlab.aligners.base import (
     pack_sequences,
 )
 from foldlab.aligners.dtw import _dtype
+from foldlab.errors import FoldlabError
 from foldlab.registry import ALIGNERS
 
 __all__ = ["ProgressDTW", "ProgressDTWOnline"]
@@ -62,7 +63,7 @@ class ProgressDTW(Aligner):
         dtype: Literal["float32", "float64"] = "float32",
     ) -> None:
         if int(max_step) != max_step or max_step < 0:
-            raise ValueError(
+            raise FoldlabError(
                 f"max_step: expected an integer >= 0 (expert frames per query frame); got {max_step!r}"
             )
         self.max_step = int(max_step)

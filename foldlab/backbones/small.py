@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 from foldlab.backbones.weights import load_state_dict_checked, load_weights_file
+from foldlab.errors import FoldlabError
 from foldlab.registry import BACKBONES
 
 __all__ = ["SmallCNN", "small_cnn"]
@@ -37,9 +38,9 @@ class SmallCNN(nn.Module):
     ) -> None:
         super().__init__()
         if width < 1:
-            raise ValueError(f"small_cnn: width must be a positive int; got {width!r}")
+            raise FoldlabError(f"small_cnn: width must be a positive int; got {width!r}")
         if reduction not in (4, 8):
-            raise ValueError(f"small_cnn: reduction (total stride) must be 4 or 8; got {reduction!r}")
+            raise FoldlabError(f"small_cnn: reduction (total stride) must be 4 or 8; got {reduction!r}")
         self.body = nn.Sequential(
             _block(3, width, 2), _block(width, 2 * width, 2), _block(2 * width, 4 * width, reduction // 4),
             _block(4 * width, 4 * width, 1),
@@ -52,7 +53,7 @@ class SmallCNN(nn.Module):
         self.register_buffer("mean", torch.tensor(_IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(_IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         if pretrained is True:
-            raise ValueError(
+            raise FoldlabError(
                 "small_cnn has no ImageNet weights to download: use pretrained: false, a local weights file "
                 "(pretrained: PATH), or a timm backbone such as mobilenetv3_small or resnet18"
             )

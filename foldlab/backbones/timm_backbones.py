@@ -15,6 +15,7 @@ import torch
 from torch import nn
 
 from foldlab.backbones.weights import load_state_dict_checked, load_weights_file
+from foldlab.errors import FoldlabError
 from foldlab.registry import BACKBONES
 
 __all__ = ["TimmBackbone", "densenet121", "mobilenetv3_small", "resnet18", "resnet50", "timm_backbone", "vgg16"]
@@ -67,14 +68,14 @@ class TimmBackbone(nn.Module):
         import timm
 
         if not timm.is_model(model_name.split(".")[0]):  # "densenet121.tv_in1k" names a weights tag
-            raise ValueError(
+            raise FoldlabError(
                 f"backbone: {model_name!r} is not a timm model; see timm.list_models('{model_name[:4]}*')"
             )
         with torch.device("meta"):  # shapes only: no memory, no init cost
             probe = timm.create_model(model_name, pretrained=False, features_only=True, **timm_kwargs)
         levels = len(probe.feature_info)
         if not -levels <= out_index < levels:
-            raise ValueError(
+            raise FoldlabError(
                 f"backbone {model_name!r}: out_index={out_index} is out of range; it has {levels} feature "
                 f"levels with channels {probe.feature_info.channels()} at strides {probe.feature_info.reduction()}"
             )
@@ -103,7 +104,7 @@ class TimmBackbone(nn.Module):
                 known=known,
             )
         elif pretrained not in (True, False):
-            raise ValueError(f"backbone {model_name!r}: pretrained must be true, false or a path; got {pretrained!r}")
+            raise FoldlabError(f"backbone {model_name!r}: pretrained must be true, false or a path; got {pretrained!r}")
         self.model_name = model_name
         self.out_index = index
         self.out_channels: int = int(self.body.feature_info.channels()[-1])

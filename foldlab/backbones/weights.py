@@ -12,6 +12,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from foldlab.errors import FoldlabError
+
 __all__ = ["WeightsError", "load_weights_file", "load_state_dict_checked"]
 
 # Containers that training scripts commonly wrap a state dict in (Lightning, timm, DeiT, ...).
@@ -19,7 +21,7 @@ _WRAPPER_KEYS = ("state_dict", "model", "state_dict_ema", "model_ema", "module")
 _MAX_LISTED = 8
 
 
-class WeightsError(ValueError):
+class WeightsError(FoldlabError):
     """A weights file that cannot be read or does not fit the model; the message names the file."""
 
 

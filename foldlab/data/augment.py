@@ -16,6 +16,8 @@ import torch
 from torchvision import tv_tensors
 from torchvision.transforms import v2
 
+from foldlab.errors import FoldlabError
+
 __all__ = ["Augment", "HueRotate"]
 
 # RGB <-> YIQ: a hue shift is a rotation of the (I, Q) chroma plane, a 3x3 matrix on the channels.
@@ -33,7 +35,7 @@ class HueRotate(v2.Transform):
     def __init__(self, hue: float) -> None:
         super().__init__()
         if not 0.0 <= hue <= 0.5:
-            raise ValueError(f"HueRotate: hue={hue!r} must be in [0, 0.5]")
+            raise FoldlabError(f"HueRotate: hue={hue!r} must be in [0, 0.5]")
         self.hue = hue
 
     def make_params(self, flat_inputs: list[Any]) -> dict[str, Any]:

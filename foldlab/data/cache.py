@@ -24,6 +24,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from foldlab.data.layout import DatasetError, DemoIndex, frame_files, iter_frames
+from foldlab.errors import FoldlabError
 
 __all__ = ["FrameCache", "default_cache_dir"]
 
@@ -63,7 +64,7 @@ class FrameCache:
 
     def __init__(self, index: DemoIndex, size: int, cache_dir: str | Path | None = None) -> None:
         if not isinstance(size, int) or isinstance(size, bool) or size <= 0:
-            raise ValueError(f"size={size!r}: expected a positive integer (pixels of the square frames)")
+            raise FoldlabError(f"size={size!r}: expected a positive integer (pixels of the square frames)")
         self.index = index
         self.size = size
         self.cache_dir = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()

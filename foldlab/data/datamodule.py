@@ -19,6 +19,7 @@ from foldlab.data.layout import (
     write_splits,
 )
 from foldlab.data.sampler import MultiViewBatchSampler, TimeContrastiveDataset, make_loader
+from foldlab.errors import FoldlabError
 
 __all__ = ["FoldDataModule"]
 
@@ -71,7 +72,7 @@ class FoldDataModule(L.LightningDataModule):
     ) -> None:
         super().__init__()
         if synthesize is not None and synthesize not in ("quick", "default"):
-            raise ValueError(f"synthesize={synthesize!r}; accepted: 'quick', 'default' or None")
+            raise FoldlabError(f"synthesize={synthesize!r}; accepted: 'quick', 'default' or None")
         self.save_hyperparameters()
         self.index: DemoIndex | None = None
         self.cache: FrameCache | None = None

@@ -30,6 +30,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from foldlab.errors import FoldlabError
+
 __all__ = [
     "FRAME_EXTENSIONS",
     "VIDEO_EXTENSIONS",
@@ -56,7 +58,7 @@ MAX_TRIM = 2
 _FRAME_NAME = re.compile(r"^(\d+)$")
 
 
-class DatasetError(ValueError):
+class DatasetError(FoldlabError):
     """A dataset that does not follow DATA.md; the message names the file and what is accepted."""
 
 

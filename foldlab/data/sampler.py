@@ -31,6 +31,7 @@ from torch.utils.data.distributed import DistributedSampler
 from foldlab.data.augment import Augment
 from foldlab.data.cache import FrameCache
 from foldlab.data.layout import DemoIndex
+from foldlab.errors import FoldlabError
 
 __all__ = ["BatchSpec", "MultiViewBatchSampler", "TimeContrastiveDataset", "make_loader"]
 
@@ -71,19 +72,19 @@ class MultiViewBatchSampler(DistributedSampler):
     ) -> None:
         # DistributedSampler.__init__ needs an initialised process group; this sampler does not.
         if not num_frames:
-            raise ValueError("num_frames is empty: no demos to sample batches from")
+            raise FoldlabError("num_frames is empty: no demos to sample batches from")
         for name, value in (("demos_per_batch", demos_per_batch), ("steps_per_demo", steps_per_demo),
                             ("batches_per_epoch", batches_per_epoch), ("num_cameras", num_cameras)):
             if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name}={value!r}: expected a positive integer")
+                raise FoldlabError(f"{name}={value!r}: expected a positive integer")
         if num_cameras == 1 and steps_per_demo % 2:
-            raise ValueError(
+            raise FoldlabError(
                 f"steps_per_demo={steps_per_demo}: with a single camera time steps come in (anchor, positive) "
                 "pairs, so it must be even"
             )
         short = {d: n for d, n in num_frames.items() if n < 2}
         if short:
-            raise ValueError(f"demo(s) {sorted(short)} have fewer than 2 frames; nothing to contrast")
+            raise FoldlabError(f"demo(s) {sorted(short)} have fewer than 2 frames; nothing to contrast")
         self.num_frames = dict(num_frames)
         self.demo_ids = list(self.num_frames)
         self.num_cameras = num_cameras

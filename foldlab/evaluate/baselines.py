@@ -11,13 +11,15 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from foldlab.errors import FoldlabError
+
 __all__ = ["BASELINES", "constant", "make_baselines", "mean_curve", "random", "resample", "time"]
 
 
 def time(num_frames: int) -> np.ndarray:
     """Progress = elapsed fraction of the demo, ``t / (T - 1)`` (0 for a one-frame demo)."""
     if num_frames < 1:
-        raise ValueError(f"num_frames must be >= 1, got {num_frames}")
+        raise FoldlabError(f"num_frames must be >= 1, got {num_frames}")
     if num_frames == 1:
         return np.zeros(1)
     return np.arange(num_frames, dtype=np.float64) / (num_frames - 1)
@@ -39,7 +41,7 @@ def resample(curve: np.ndarray, num_frames: int) -> np.ndarray:
     """Linear resampling of a curve to ``num_frames`` points on the same normalised time axis [0, 1]."""
     curve = np.asarray(curve, dtype=np.float64).ravel()
     if curve.size == 0:
-        raise ValueError("cannot resample an empty curve")
+        raise FoldlabError("cannot resample an empty curve")
     if curve.size == 1:
         return np.full(num_frames, curve[0])
     src = np.linspace(0.0, 1.0, curve.size)
@@ -51,7 +53,7 @@ def mean_curve(train_progress: Sequence[np.ndarray], num_frames: int, grid: int 
     averaged, then resampled to ``num_frames``."""
     curves = [np.asarray(c, dtype=np.float64) for c in train_progress if c is not None and len(c)]
     if not curves:
-        raise ValueError("mean_curve needs at least one training demo with progress labels")
+        raise FoldlabError("mean_curve needs at least one training demo with progress labels")
     mean = np.mean([resample(c, grid) for c in curves], axis=0)
     return resample(mean, num_frames)
 

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats
 
+from foldlab.errors import FoldlabError
+
 __all__ = [
     "HIGHER_IS_BETTER",
     "align_kendall",
@@ -55,9 +57,9 @@ def _pair(pred: np.ndarray, true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(pred, dtype=np.float64).ravel()
     t = np.asarray(true, dtype=np.float64).ravel()
     if p.shape != t.shape:
-        raise ValueError(f"predicted and true progress differ in length: {p.size} vs {t.size} frames")
+        raise FoldlabError(f"predicted and true progress differ in length: {p.size} vs {t.size} frames")
     if p.size == 0:
-        raise ValueError("empty progress series")
+        raise FoldlabError("empty progress series")
     return p, t
 
 
@@ -152,7 +154,7 @@ def nearest_neighbours(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
-        raise ValueError(f"expected embeddings (N, d) and (M, d); got {a.shape} and {b.shape}")
+        raise FoldlabError(f"expected embeddings (N, d) and (M, d); got {a.shape} and {b.shape}")
     # |a|^2 - 2ab + |b|^2; |a|^2 is constant per row and does not change the argmin.
     d = (b * b).sum(1)[None, :] - 2.0 * a @ b.T
     return np.argmin(d, axis=1)

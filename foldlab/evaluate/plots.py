@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from foldlab.errors import FoldlabError
+
 __all__ = [
     "TIME_CMAP_COLOURS",
     "choose_points",
@@ -38,7 +40,7 @@ def choose_points(curve: np.ndarray, n: int = 5, mode: str = "changes", min_gap:
     if mode == "even":
         return sorted({int(round(x)) for x in np.linspace(0, T - 1, n)})
     if mode != "changes":
-        raise ValueError(f"unknown point mode {mode!r}; accepted: 'changes', 'even'")
+        raise FoldlabError(f"unknown point mode {mode!r}; accepted: 'changes', 'even'")
     k = max(1, T // 50)
     smooth = np.convolve(c, np.ones(2 * k + 1) / (2 * k + 1), mode="same")
     change = np.abs(np.gradient(smooth))
@@ -151,7 +153,7 @@ def plot_progress(
     if frames is not None:
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[0] != T:
-            raise ValueError(f"frames must be (T={T}, H, W, 3); got {frames.shape}")
+            raise FoldlabError(f"frames must be (T={T}, H, W, 3); got {frames.shape}")
         pts = list(points) if points is not None else choose_points(pred, n_points)
         anchors = np.stack([[x[t], pred[t]] for t in pts]) if pts else np.zeros((0, 2))
         # Thumbnails in a band above the curves, evenly spread along x so that close points do not overlap.

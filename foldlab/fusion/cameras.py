@@ -21,6 +21,8 @@ import abc
 
 import numpy as np
 
+from foldlab.errors import FoldlabError
+
 __all__ = [
     "CAMERA_FUSIONS",
     "CameraFusion",
@@ -81,7 +83,7 @@ def build_camera_fusion(spec: str | CameraFusion) -> CameraFusion:
         return spec
     if isinstance(spec, str) and spec in CAMERA_FUSIONS:
         return CAMERA_FUSIONS[spec]()
-    raise ValueError(
+    raise FoldlabError(
         f"cameras: {spec!r} is not a camera fusion; choose one of {', '.join(CAMERA_FUSIONS)} "
         f"or pass a foldlab.fusion.cameras.CameraFusion instance"
     )

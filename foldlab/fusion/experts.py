@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from foldlab.aligners.kernels import column_medians, column_sums
+from foldlab.errors import FoldlabError
 from foldlab.registry import FUSIONS
 
 __all__ = [
@@ -63,14 +64,14 @@ def check_inputs(progress: np.ndarray, cost: np.ndarray) -> tuple[np.ndarray, np
     if c.ndim == 1:
         c = c[:, None]
     if p.ndim != 2 or p.shape != c.shape or p.shape[0] == 0:
-        raise ValueError(
+        raise FoldlabError(
             f"fusion: expected progress and cost of one shape (candidates, frames) with >= 1 candidate; "
             f"got progress {np.shape(progress)} and cost {np.shape(cost)}"
         )
     if np.isnan(p).any():
-        raise ValueError("fusion: progress holds NaN")
+        raise FoldlabError("fusion: progress holds NaN")
     if (c < 0).any():
-        raise ValueError(f"fusion: costs must be >= 0; got a minimum of {c.min()}")
+        raise FoldlabError(f"fusion: costs must be >= 0; got a minimum of {c.min()}")
     return p, c, np.isfinite(c)
 
 
@@ -122,7 +123,7 @@ class PaperFusion(ExpertFusion):
 
     def __init__(self, threshold: float = 2.5, scale: float = MAD_SCALE, eps: float = 1e-12) -> None:
         if not threshold > 0:
-            raise ValueError(f"threshold: expected a number > 0 (in scaled MADs); got {threshold!r}")
+            raise FoldlabError(f"threshold: expected a number > 0 (in scaled MADs); got {threshold!r}")
         self.threshold = float(threshold)
         self.scale = float(scale)
         self.eps = float(eps)

@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 
 import torch
 
+from foldlab.errors import FoldlabError
+
 __all__ = [
     "TIME_TOLERANCE",
     "Miner",
@@ -103,15 +105,15 @@ def training_metrics(
 
 def _check_inputs(embeddings: torch.Tensor, demo: torch.Tensor, time: torch.Tensor, eps: float, margin: float) -> None:
     if embeddings.ndim != 2:
-        raise ValueError(f"miner: embeddings must be (B, d); got shape {tuple(embeddings.shape)}")
+        raise FoldlabError(f"miner: embeddings must be (B, d); got shape {tuple(embeddings.shape)}")
     b = embeddings.shape[0]
     for name, t in (("demo", demo), ("time", time)):
         if t.shape != (b,):
-            raise ValueError(f"miner: {name} must be ({b},) like the embeddings' batch; got {tuple(t.shape)}")
+            raise FoldlabError(f"miner: {name} must be ({b},) like the embeddings' batch; got {tuple(t.shape)}")
     if not (eps >= 0 and math.isfinite(eps)):
-        raise ValueError(f"miner: eps (seconds) must be a finite number >= 0; got {eps!r}")
+        raise FoldlabError(f"miner: eps (seconds) must be a finite number >= 0; got {eps!r}")
     if not (margin > 0 and math.isfinite(margin)):
-        raise ValueError(f"miner: margin must be a finite number > 0; got {margin!r}")
+        raise FoldlabError(f"miner: margin must be a finite number > 0; got {margin!r}")
 
 
 class Miner:
@@ -129,7 +131,7 @@ class Miner:
         """Set training progress in [0, 1] (values outside are clipped; NaN is an error)."""
         fraction = float(fraction)
         if math.isnan(fraction):
-            raise ValueError("miner: set_progress got NaN; expected a training fraction in [0, 1]")
+            raise FoldlabError("miner: set_progress got NaN; expected a training fraction in [0, 1]")
         self.progress = min(1.0, max(0.0, fraction))
 
     def select(

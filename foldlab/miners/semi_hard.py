@@ -6,6 +6,7 @@ import math
 
 import torch
 
+from foldlab.errors import FoldlabError
 from foldlab.miners.base import Miner, hardest_negative, hardest_positive, valid_anchors
 from foldlab.registry import MINERS
 
@@ -54,14 +55,14 @@ class SemiHardMiner(Miner):
     ) -> None:
         super().__init__()
         if fallback not in FALLBACKS:
-            raise ValueError(f"semi_hard: fallback must be one of {FALLBACKS}; got {fallback!r}")
+            raise FoldlabError(f"semi_hard: fallback must be one of {FALLBACKS}; got {fallback!r}")
         if schedule not in SCHEDULES:
-            raise ValueError(f"semi_hard: schedule must be one of {SCHEDULES}; got {schedule!r}")
+            raise FoldlabError(f"semi_hard: schedule must be one of {SCHEDULES}; got {schedule!r}")
         for name, value in (("difficulty_start", difficulty_start), ("difficulty_end", difficulty_end)):
             if not (0.0 <= value <= 1.0):
-                raise ValueError(f"semi_hard: {name} must be in [0, 1] (a fraction of the margin); got {value}")
+                raise FoldlabError(f"semi_hard: {name} must be in [0, 1] (a fraction of the margin); got {value}")
         if not (0.0 <= warmup < 1.0):
-            raise ValueError(f"semi_hard: warmup must be in [0, 1); got {warmup}")
+            raise FoldlabError(f"semi_hard: warmup must be in [0, 1); got {warmup}")
         self.fallback = fallback
         self.schedule = schedule
         self.difficulty_start = float(difficulty_start)

@@ -9,6 +9,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from foldlab.errors import FoldlabError
+
 __all__ = ["EmbeddingHead", "SpatialSoftArgmax", "glorot_init"]
 
 
@@ -22,7 +24,7 @@ class SpatialSoftArgmax(nn.Module):
     def __init__(self, temperature: float = 1.0, learnable: bool = True) -> None:
         super().__init__()
         if temperature <= 0:
-            raise ValueError(f"SpatialSoftArgmax: temperature must be > 0; got {temperature}")
+            raise FoldlabError(f"SpatialSoftArgmax: temperature must be > 0; got {temperature}")
         # Learnt in log space so it stays positive.
         log_t = torch.tensor(math.log(temperature), dtype=torch.float32)
         if learnable:
@@ -80,13 +82,13 @@ class EmbeddingHead(nn.Module):
         super().__init__()
         conv_channels = tuple(int(c) for c in conv_channels)
         if len(conv_channels) != 4 or min(conv_channels) < 1:
-            raise ValueError(
+            raise FoldlabError(
                 f"EmbeddingHead: conv_channels must be 4 positive ints (paper Fig. 5: four conv layers); "
                 f"got {conv_channels}"
             )
         for name, value in (("in_channels", in_channels), ("embedding_dim", embedding_dim), ("fc_dim", fc_dim)):
             if int(value) < 1:
-                raise ValueError(f"EmbeddingHead: {name} must be a positive int; got {value!r}")
+                raise FoldlabError(f"EmbeddingHead: {name} must be a positive int; got {value!r}")
         layers: list[nn.Module] = []
         cin = in_channels
         for cout in conv_channels:

@@ -18,6 +18,7 @@ import torch
 from lightning.pytorch.utilities import rank_zero_warn
 from torch import nn
 
+from foldlab.errors import FoldlabError
 from foldlab.miners.base import Miner, Triplets
 from foldlab.models.head import EmbeddingHead
 from foldlab.registry import BACKBONES, MINERS
@@ -55,7 +56,7 @@ class TCN(nn.Module):
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         if images.ndim != 4 or images.shape[1] != 3:
-            raise ValueError(f"TCN: images must be (B, 3, H, W) floats in [0, 1]; got shape {tuple(images.shape)}")
+            raise FoldlabError(f"TCN: images must be (B, 3, H, W) floats in [0, 1]; got shape {tuple(images.shape)}")
         if self.channels_last:
             images = images.contiguous(memory_format=torch.channels_last)
         return self.head(self.backbone(images))
@@ -119,13 +120,13 @@ class TCNModule(L.LightningModule):
         super().__init__()
         self.save_hyperparameters()
         if not (margin > 0 and math.isfinite(margin)):
-            raise ValueError(f"TCNModule: margin must be > 0; got {margin!r}")
+            raise FoldlabError(f"TCNModule: margin must be > 0; got {margin!r}")
         if not (eps_seconds >= 0 and math.isfinite(eps_seconds)):
-            raise ValueError(f"TCNModule: eps_seconds must be >= 0; got {eps_seconds!r}")
+            raise FoldlabError(f"TCNModule: eps_seconds must be >= 0; got {eps_seconds!r}")
         if not (lr > 0):
-            raise ValueError(f"TCNModule: lr must be > 0; got {lr!r}")
+            raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
         if int(image_size) < 8:
-            raise ValueError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
+            raise FoldlabError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
         net = BACKBONES.build(_backbone_spec(backbone))
         head = EmbeddingHead(
             net.out_channels, embedding_dim, conv_channels=conv_channels, fc_dim=fc_dim, normalize=normalize
@@ -163,7 +164,7 @@ class TCNModule(L.LightningModule):
         h, w = batch["images"].shape[-2:]
         size = int(self.hparams.image_size)
         if (h, w) != (size, size):
-            raise ValueError(
+            raise FoldlabError(
                 f"TCNModule: batch images are {h}x{w} px but the model's image_size is {size}; set "
                 f"model.image_size to the data's image_size (evaluation resizes frames to image_size)"
             )

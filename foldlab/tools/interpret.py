@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from foldlab.errors import FoldlabError
+
 __all__ = ["Interpretation", "cluster_steps", "interpret_embeddings", "project", "temporal_connectivity"]
 
 
@@ -35,12 +37,12 @@ def cluster_steps(embeddings: np.ndarray, n_clusters: int = 5) -> np.ndarray:
 
     x = np.asarray(embeddings, dtype=np.float64)
     if x.ndim != 2:
-        raise ValueError(f"expected per-frame embeddings (T, d); got shape {x.shape}")
+        raise FoldlabError(f"expected per-frame embeddings (T, d); got shape {x.shape}")
     T = x.shape[0]
     if n_clusters < 1:
-        raise ValueError(f"n_clusters must be >= 1, got {n_clusters}")
+        raise FoldlabError(f"n_clusters must be >= 1, got {n_clusters}")
     if T < n_clusters:
-        raise ValueError(f"a demo of {T} frames cannot be split into {n_clusters} clusters")
+        raise FoldlabError(f"a demo of {T} frames cannot be split into {n_clusters} clusters")
     model = AgglomerativeClustering(
         n_clusters=n_clusters, linkage="ward", connectivity=temporal_connectivity(T)
     )
@@ -54,7 +56,7 @@ def project(embeddings: np.ndarray, method: str = "umap", seed: int = 0, n_neigh
     x = np.asarray(embeddings, dtype=np.float64)
     T = x.shape[0]
     if method not in ("umap", "pca"):
-        raise ValueError(f"unknown projection {method!r}; accepted: 'umap', 'pca'")
+        raise FoldlabError(f"unknown projection {method!r}; accepted: 'umap', 'pca'")
     if method == "umap" and T > 5:
         import umap
 

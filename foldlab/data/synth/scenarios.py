@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from foldlab.data.synth.cloth import Fold, ShirtShape, apply_folds, map_point
+from foldlab.errors import FoldlabError
 
 __all__ = [
     "SCENARIOS",
@@ -460,7 +461,7 @@ def build_script(
     length (0.45 gives the quick preset's ~35-frame demos).
     """
     if scenario not in SCENARIOS:
-        raise ValueError(f"unknown synth scenario {scenario!r}; accepted: {', '.join(SCENARIOS)}")
+        raise FoldlabError(f"unknown synth scenario {scenario!r}; accepted: {', '.join(SCENARIOS)}")
     people = 2 if scenario == "two_people" else 1
     b = _Builder(world, shape, rng, people, frame_scale, clean)
     v = variant % 2
