@@ -8,12 +8,12 @@ seed_everything: 0
 plugins: []                       # plugin files or folders, imported before this file is parsed
 evaluate_after_fit: true
 evaluate_args:
-  aligner: {name: progress_dtw, max_step: 10}
+  aligner: {name: progress_dtw, max_step: 3}   # the paper's is 10; 3 is more robust here (README, "Results")
   fusion: {name: paper}
 trainer:
   accelerator: cpu
   devices: 1
-  max_steps: 800
+  max_steps: 1000
   val_check_interval: 200         # validate every 200 steps (the sampler's epochs are long)
   check_val_every_n_epoch: null
   log_every_n_steps: 10

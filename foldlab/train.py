@@ -146,6 +146,10 @@ def build_cli(config: dict[str, Any], *, subcommand: str | None = None, run: boo
     _prepare_environment()
     config = dict(config)
     load_plugins(_as_list(config.get("plugins")))
-    if subcommand is not None:
-        return _cli_class()(args={subcommand: config}, run=True, **_cli_kwargs())
-    return _cli_class()(args=config, run=run, **_cli_kwargs())
+    args: dict[str, Any] = {subcommand: config} if subcommand is not None else config
+    # LightningCLI(args=...) warns when the process has command-line arguments of its own (a sweep's).
+    saved, sys.argv = sys.argv, sys.argv[:1]
+    try:
+        return _cli_class()(args=args, run=run or subcommand is not None, **_cli_kwargs())
+    finally:
+        sys.argv = saved

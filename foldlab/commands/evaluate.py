@@ -54,7 +54,9 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-step", type=int, metavar="N", help="the aligner's bounded step in expert frames (paper: 10)")
     g.add_argument("--fusion", type=_spec, default="paper", help="expert fusion: paper, median, best, mean (default: paper)")
     g.add_argument("--camera-fusion", default="mean", help="multi-camera fusion: mean, concat, per_camera (default: mean)")
-    g.add_argument("--coordinate", default="time", help="expert progress coordinate (default: time, the paper's)")
+    g.add_argument("--coordinate", default="time",
+                   help="expert progress coordinate: time (the paper's, default), arc_length, consensus (label-free), "
+                   "or expert_labels (the experts' own progress.csv)")
 
 
 def options_from_args(args: argparse.Namespace, **extra: Any) -> Any:

@@ -2,7 +2,9 @@
 
 **What the batch size counts.** One batch holds ``B = demos_per_batch * steps_per_demo * V`` images
 (V = number of cameras): ``demos_per_batch`` demos, ``steps_per_demo`` time steps of each, and every camera at
-each time step. The paper's "batch size" (Table 2: 16/32/64) is this B. Images are ordered demo-major, then
+each time step. The paper's "batch size" (Table 2: 16/32/64) counts anchor *time steps*,
+``demos_per_batch * steps_per_demo`` (Algorithm 1 samples k anchors, each seen from all cameras), so a
+batch of 32 is e.g. 4 demos x 8 steps = 96 images with 3 cameras. Images are ordered demo-major, then
 time step, then camera: image ``i = (d * steps_per_demo + s) * V + v``.
 
 **Positives and negatives.** With V >= 2 the other cameras at the same time step are positives of every anchor

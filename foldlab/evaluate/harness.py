@@ -172,16 +172,31 @@ def _read_experts(path: Path, index: Any) -> list[str]:
     return ids
 
 
-def build_estimator(expert_embeddings: Sequence[np.ndarray], options: EvalOptions) -> Any:
-    """A ``ProgressEstimator`` over the experts' (V, M, d) embeddings with the options' aligner and fusion."""
+def build_estimator(
+    expert_embeddings: Sequence[np.ndarray], options: EvalOptions, experts: Sequence[Any] = ()
+) -> Any:
+    """A ``ProgressEstimator`` over the experts' (V, M, d) embeddings with the options' aligner and fusion.
+
+    ``coordinate: expert_labels`` labels each expert frame with that expert's own ``progress.csv`` (a few
+    labelled expert demos instead of none); ``experts`` are then the expert demos, in the same order.
+    """
     from foldlab.progress import ProgressEstimator
 
+    coordinate: Any = options.coordinate
+    if coordinate == "expert_labels":
+        missing = [d.id for d in experts if d.progress is None]
+        if missing or len(experts) != len(expert_embeddings):
+            raise EvaluationError(
+                f"coordinate expert_labels needs a progress.csv for every expert; missing for: "
+                f"{', '.join(missing) or '(experts not given)'}. Use coordinate time, arc_length or consensus"
+            )
+        coordinate = [np.asarray(d.progress, dtype=np.float64) for d in experts]
     return ProgressEstimator(
         list(expert_embeddings),
         aligner=options.aligner_spec(),
         fusion=options.fusion,
         cameras=options.cameras,
-        coordinate=options.coordinate,
+        coordinate=coordinate,
     )
 
 
@@ -269,7 +284,7 @@ def evaluate_index(embedder: Any, index: Any, out: str | Path, options: EvalOpti
     embedder.check_cameras(list(index.cameras), what=f"dataset {index.root}")
 
     expert_embs = [embedder.embed_demo(d) for d in _bar(experts, "embed experts", len(experts), options.progress_bar)]
-    estimator = build_estimator(expert_embs, options)
+    estimator = build_estimator(expert_embs, options, experts)
 
     train_progress = [d.progress for d in index.split("train") if d.progress is not None]
     bl = _baselines.make_baselines(train_progress)

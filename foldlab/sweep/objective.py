@@ -26,12 +26,11 @@ would put every value at step 0), and stops the run when Optuna's median pruner 
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import importlib
 import math
 import sys
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -225,24 +224,12 @@ def _progress_metric(cli: Any, metric: str, trial_dir: Path) -> float:
     return progress_value(result, metric)
 
 
-@contextlib.contextmanager
-def _bare_argv() -> Iterator[None]:
-    # LightningCLI(args=...) warns when the process also has command-line arguments (the sweep's own).
-    saved = sys.argv
-    sys.argv = saved[:1]
-    try:
-        yield
-    finally:
-        sys.argv = saved
-
-
 def train_trial(trial: Any, config: dict[str, Any], trial_dir: Path, spec: SweepSpec) -> float:
     """Train one trial through ``foldlab.train.build_cli`` and return its objective value."""
     from foldlab.train import build_cli
 
     try:
-        with _bare_argv():
-            cli = build_cli(config, run=False)
+        cli = build_cli(config, run=False)
     except SystemExit as exc:  # jsonargparse reports a bad config by exiting; keep the worker alive
         raise SweepError(f"trial {trial.number}: the config was refused by LightningCLI (exit {exc.code}); "
                          f"see the message above and {trial_dir / 'sweep_trial.yaml'}") from exc

@@ -97,5 +97,5 @@ def open_session(
     if not experts:
         raise FoldlabError(f"{index.root}: no expert demos to measure progress against (write experts.txt)")
     embs = [embedder.embed_demo(d)[picked] for d in _bar(experts, "embed experts", len(experts), progress_bar)]
-    estimator = build_estimator(embs, options)
+    estimator = build_estimator(embs, options, experts)
     return Session(embedder, index, estimator, [index.cameras[i] for i in picked], options)

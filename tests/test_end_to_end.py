@@ -1,0 +1,146 @@
+"""`foldlab fit --config` end to end, as a user runs it: real videos, real Lightning, real evaluation.
+
+Each test starts the real command in a subprocess (a few seconds of start-up each), on the tiny dataset.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.slow
+
+
+def _config(tmp: Path, data: Path, **over) -> Path:
+    """The quickstart config, shrunk to seconds: tiny data, few steps, CSV logging only."""
+    cfg = yaml.safe_load((REPO / "configs" / "quickstart.yaml").read_text())
+    runs = tmp / "runs"
+    cfg["trainer"].update(
+        max_steps=over.pop("max_steps", 6),
+        val_check_interval=over.pop("val_check_interval", 3),
+        default_root_dir=str(runs),
+        logger=[{"class_path": "lightning.pytorch.loggers.CSVLogger", "init_args": {"save_dir": str(runs)}}],
+        enable_progress_bar=False,
+        log_every_n_steps=1,
+    )
+    every = over.pop("every_n_train_steps", 3)
+    cfg["trainer"]["callbacks"][0]["init_args"]["dirpath"] = str(runs / "checkpoints")
+    cfg["trainer"]["callbacks"][1]["init_args"].update(dirpath=str(runs / "checkpoints"), every_n_train_steps=every)
+    cfg["data"].update(root=str(data), synthesize=None, image_size=32, demos_per_batch=2, steps_per_demo=4,
+                       batches_per_epoch=50, val_batches=2, split_fractions=[0.5, 0.17, 0.33])
+    cfg["model"].update(fc_dim=64, conv_channels=[16, 16, 16, 16])
+    cfg["evaluate_args"] = {**cfg["evaluate_args"], "probe_demos": 2, "pairs": 4, "cost_frames": 5, "plots": False}
+    for key, value in over.items():
+        cfg[key] = value
+    path = tmp / "config.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def _foldlab(*args: str, cwd: Path = REPO, **kw) -> subprocess.CompletedProcess:
+    env = {**os.environ, "WANDB_MODE": "offline", "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1"}
+    return subprocess.run([sys.executable, "-m", "foldlab.cli", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, **kw)
+
+
+def test_fit_trains_checkpoints_and_evaluates(tmp_path, tiny_dataset):
+    config = _config(tmp_path, tiny_dataset)
+    run = _foldlab("fit", "--config", str(config))
+    assert run.returncode == 0, run.stderr[-3000:]
+    ckpts = tmp_path / "runs" / "checkpoints"
+    assert (ckpts / "last.ckpt").is_file() and list(ckpts.glob("best-*.ckpt"))
+    state = torch.load(ckpts / "last.ckpt", map_location="cpu", weights_only=False)
+    assert state["global_step"] == 6
+    assert state["hyper_parameters"]["image_size"] == 32  # linked from data.image_size
+    metrics = json.loads((tmp_path / "runs" / "evaluation" / "metrics.json").read_text())
+    assert metrics["checkpoint"]["global_step"] in (3, 6)
+    assert "nominal" in (tmp_path / "runs" / "evaluation" / "report.md").read_text()
+    # the training metrics of DESIGN.md §3 were logged on train and validation
+    header = next((tmp_path / "runs").rglob("metrics.csv")).read_text().splitlines()[0]
+    for name in ("train/loss", "train/semi_hard_triplets", "train/frac_pos_closer", "val/frac_pos_closer"):
+        assert name in header
+
+
+def test_killed_fit_resumes_from_last_checkpoint(tmp_path, tiny_dataset):
+    config = _config(tmp_path, tiny_dataset, max_steps=40, val_check_interval=20, every_n_train_steps=2,
+                     evaluate_after_fit=False)
+    last = tmp_path / "runs" / "checkpoints" / "last.ckpt"
+    env = {**os.environ, "WANDB_MODE": "offline", "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "foldlab.cli", "fit", "--config", str(config)], cwd=REPO,
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and proc.poll() is None:
+            if last.is_file():
+                try:
+                    step = torch.load(last, map_location="cpu", weights_only=False)["global_step"]
+                except Exception:  # being written right now
+                    step = 0
+                if step >= 4:
+                    break
+            time.sleep(0.2)
+        assert proc.poll() is None, "the run ended before it could be killed"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    killed_at = torch.load(last, map_location="cpu", weights_only=False)["global_step"]
+    assert 4 <= killed_at < 40
+    run = _foldlab("fit", "--config", str(config), "--ckpt_path", "last")
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 40
+
+
+def test_plugins_named_in_config_resolve_by_name_and_class_path(tmp_path, tiny_dataset):
+    plugin = tmp_path / "my_plugins.py"
+    plugin.write_text(textwrap.dedent(
+        """
+        from foldlab.registry import ALIGNERS, MINERS
+        from foldlab.aligners.progress_dtw import ProgressDTW
+        from foldlab.miners.semi_hard import SemiHardMiner
+
+        @ALIGNERS.register(name="narrow_progress_dtw")
+        class NarrowProgressDTW(ProgressDTW):
+            def __init__(self):
+                super().__init__(max_step=3)
+
+        class LoudMiner(SemiHardMiner):
+            '''Reached through a class_path only.'''
+        """
+    ))
+    config = _config(
+        tmp_path, tiny_dataset, max_steps=3, plugins=[str(plugin)],
+        evaluate_args={"aligner": {"name": "narrow_progress_dtw"}, "probe_demos": 2, "pairs": 4,
+                       "cost_frames": 5, "plots": False},
+    )
+    cfg = yaml.safe_load(config.read_text())
+    # The same file reached by a class_path (from the working directory, as LightningCLI users write it).
+    cfg["model"]["miner"] = {"class_path": "my_plugins.LoudMiner"}
+    config.write_text(yaml.safe_dump(cfg))
+    run = _foldlab("fit", "--config", str(config), cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]
+    metrics = json.loads((tmp_path / "runs" / "evaluation" / "metrics.json").read_text())
+    assert "narrow_progress_dtw" in json.dumps(metrics["options"])
+
+
+def test_unknown_registry_name_in_config_is_a_clear_error(tmp_path, tiny_dataset):
+    config = _config(tmp_path, tiny_dataset)
+    cfg = yaml.safe_load(config.read_text())
+    cfg["model"]["miner"] = {"name": "semi_hardd"}
+    config.write_text(yaml.safe_dump(cfg))
+    run = _foldlab("fit", "--config", str(config))
+    assert run.returncode != 0
+    assert "semi_hardd" in run.stderr and "semi_hard" in run.stderr and "Did you mean" in run.stderr
