@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import csv
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import cv2
@@ -97,6 +97,18 @@ def _isolated_frame_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch:
     cache = tmp_path_factory.mktemp("foldlab-cache")
     monkeypatch.setenv("FOLDLAB_CACHE", str(cache))
     return cache
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_torch_thread() -> Iterator[None]:
+    """Torch on one thread in tests: with two cores shared by pytest and its subprocesses, torch's
+    intra-op threads thrash (training steps ran 7x slower here)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="session")

@@ -9,16 +9,6 @@ import torch
 from foldlab.backbones import SmallCNN, TimmBackbone, WeightsError
 from foldlab.registry import BACKBONES
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Two cores shared by many processes: torch's intra-op threads then thrash (7x slower steps here).
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 PAPER_AND_CPU = ["densenet121", "vgg16", "resnet18", "resnet50", "mobilenetv3_small", "small_cnn"]
 
 

@@ -11,16 +11,6 @@ from torch import nn
 from foldlab.models import EmbeddingHead, SpatialSoftArgmax
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Two cores shared by many processes: torch's intra-op threads then thrash (7x slower steps here).
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
-
 def test_structure_matches_fig5() -> None:
     head = EmbeddingHead(512, embedding_dim=32)
     convs = [m for m in head.modules() if isinstance(m, nn.Conv2d)]

@@ -12,15 +12,6 @@ import torch
 from foldlab.miners import TIME_TOLERANCE, BatchHardMiner, RandomMiner, SemiHardMiner, pairwise_sq_distances
 from foldlab.registry import MINERS, load_plugins
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Two cores shared by many processes: torch's intra-op threads then thrash (7x slower steps here).
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
 # -- brute-force reference (plain Python, one anchor at a time) -------------------------------------
 
 

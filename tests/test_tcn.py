@@ -10,16 +10,6 @@ from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 from foldlab.miners import Triplets
 from foldlab.models import TCN, TCNModule, triplet_margin_loss
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Two cores shared by many processes: torch's intra-op threads then thrash (7x slower steps here).
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 SIZE = 32
 FPS = 4.0
 T = 24  # frames per demo: 6 s

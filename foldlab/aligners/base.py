@@ -29,6 +29,7 @@ __all__ = [
     "Aligner",
     "Alignment",
     "OnlineAligner",
+    "PackedOnlineAligner",
     "PrefixOnlineAligner",
     "as_sequence",
     "as_sequences",
@@ -152,6 +153,32 @@ class OnlineAligner(abc.ABC):
                 f"frame {self.t}: non-finite embedding value(s) at {np.flatnonzero(~np.isfinite(x))[:5]}"
             )
         return x
+
+
+class PackedOnlineAligner(OnlineAligner):
+    """The state every numba-backed streaming aligner keeps: the experts packed side by side as one
+    transposed (d, sum M) array (one compiled call per frame covers all of them), the outputs, and ``t``.
+
+    Subclasses allocate their own per-frame buffers in ``__init__`` after calling this one, and advance
+    ``self._t`` in ``step``.
+    """
+
+    def __init__(self, experts: Sequence[np.ndarray], dtype: type) -> None:
+        es = as_sequences(experts, "experts")
+        self.n_experts = len(es)
+        self.dim = es[0].shape[1]
+        self.lengths = np.array([len(e) for e in es], dtype=np.int64)
+        self._yt, self._eoff = pack_sequences(es, dtype)
+        self._idx = np.empty(self.n_experts, dtype=np.int64)
+        self._cost = np.empty(self.n_experts, dtype=np.float64)
+        self._t = 0
+
+    @property
+    def t(self) -> int:
+        return self._t
+
+    def reset(self) -> None:
+        self._t = 0
 
 
 class Aligner(abc.ABC):

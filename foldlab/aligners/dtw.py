@@ -28,7 +28,7 @@ from foldlab.aligners import kernels as K
 from foldlab.aligners.base import (
     Aligner,
     Alignment,
-    OnlineAligner,
+    PackedOnlineAligner,
     as_sequence,
     as_sequences,
     pack_queries,
@@ -159,7 +159,7 @@ class OpenEndDTW(DTW):
         super().__init__(step_pattern=step_pattern, open_end=True, window=window, dtype=dtype)
 
 
-class DTWOnline(OnlineAligner):
+class DTWOnline(PackedOnlineAligner):
     """Row-by-row open-end DTW against many experts: O(sum M * d) work and memory per frame.
 
     ``step`` after frames ``x[0..t]`` equals ``DTW(..., open_end=True).align(x[:t+1], expert)``: its end
@@ -167,28 +167,13 @@ class DTWOnline(OnlineAligner):
     """
 
     def __init__(self, experts: Sequence[np.ndarray], aligner: DTW) -> None:
-        es = as_sequences(experts, "experts")
+        super().__init__(experts, aligner._np_dtype)
         self.aligner = aligner
-        self.n_experts = len(es)
-        self.dim = es[0].shape[1]
-        self.lengths = np.array([len(e) for e in es], dtype=np.int64)
-        self._yt, self._eoff = pack_sequences(es, aligner._np_dtype)
         total = self._yt.shape[1]
         self._prev = np.empty(total, dtype=np.float64)
         self._cur = np.empty(total, dtype=np.float64)
         self._lc = np.empty(total, dtype=aligner._np_dtype)
         self._dirs = np.empty(total, dtype=np.int8)
-        self._idx = np.empty(self.n_experts, dtype=np.int64)
-        self._cost = np.empty(self.n_experts, dtype=np.float64)
-        self._t = 0
-
-    @property
-    def t(self) -> int:
-        return self._t
-
-    def reset(self) -> None:
-        self._t = 0
-
     def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(self._check_frame(frame), dtype=self.aligner._np_dtype)
         K.dtw_online_step(

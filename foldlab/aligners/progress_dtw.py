@@ -31,7 +31,7 @@ from foldlab.aligners import kernels as K
 from foldlab.aligners.base import (
     Aligner,
     Alignment,
-    OnlineAligner,
+    PackedOnlineAligner,
     as_sequence,
     as_sequences,
     pack_queries,
@@ -114,7 +114,7 @@ class ProgressDTW(Aligner):
         return ProgressDTWOnline(experts, self)
 
 
-class ProgressDTWOnline(OnlineAligner):
+class ProgressDTWOnline(PackedOnlineAligner):
     """The paper's aligner, streaming: keeps each expert's last row ``D[t, :]`` (O(sum M) memory).
 
     ``step`` after frames ``x[0..t]`` equals ``ProgressDTW(...).align(x[:t+1], expert)``: the same end
@@ -122,12 +122,8 @@ class ProgressDTWOnline(OnlineAligner):
     """
 
     def __init__(self, experts: Sequence[np.ndarray], aligner: ProgressDTW) -> None:
-        es = as_sequences(experts, "experts")
+        super().__init__(experts, aligner._np_dtype)
         self.aligner = aligner
-        self.n_experts = len(es)
-        self.dim = es[0].shape[1]
-        self.lengths = np.array([len(e) for e in es], dtype=np.int64)
-        self._yt, self._eoff = pack_sequences(es, aligner._np_dtype)
         total = self._yt.shape[1]
         longest = int(self.lengths.max())
         self._state = np.empty(total, dtype=np.float64)
@@ -135,17 +131,6 @@ class ProgressDTWOnline(OnlineAligner):
         self._wmin = np.empty(longest, dtype=np.float64)
         self._buf_a = np.empty(longest + 2 * aligner.max_step, dtype=np.float64)
         self._buf_b = np.empty(longest + 2 * aligner.max_step, dtype=np.float64)
-        self._idx = np.empty(self.n_experts, dtype=np.int64)
-        self._cost = np.empty(self.n_experts, dtype=np.float64)
-        self._t = 0
-
-    @property
-    def t(self) -> int:
-        return self._t
-
-    def reset(self) -> None:
-        self._t = 0
-
     def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(self._check_frame(frame), dtype=self.aligner._np_dtype)
         K.progress_online_step(
