@@ -69,16 +69,7 @@ def _cli_kwargs() -> dict[str, Any]:
         model_class=TCNModule,
         datamodule_class=FoldDataModule,
         save_config_kwargs={"overwrite": True},
-        parser_kwargs={"parser_mode": "omegaconf"} if _has_omegaconf() else None,
     )
-
-
-def _has_omegaconf() -> bool:
-    try:
-        import omegaconf  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def plugins_named_in(argv: list[str]) -> list[str]:
