@@ -33,6 +33,7 @@ __all__ = [
     "PrefixOnlineAligner",
     "as_sequence",
     "as_sequences",
+    "pack_pairs",
     "pack_queries",
     "pack_sequences",
 ]
@@ -117,6 +118,18 @@ def as_sequences(arrays: object, name: str, *, min_len: int = 1, dim: int | None
                 f"{name}[{i}]: embedding dimension {a.shape[1]} (shape {a.shape}) but {name}[0] has {dim}"
             )
     return out
+
+
+def pack_pairs(
+    queries: Sequence[np.ndarray], experts: Sequence[np.ndarray], dtype: type
+) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Checked ``queries`` and ``experts`` and their packed forms for a batch kernel:
+    ``(qs, es, xs, qoff, yt, eoff)`` (see :func:`pack_queries` and :func:`pack_sequences`)."""
+    qs = as_sequences(queries, "queries")
+    es = as_sequences(experts, "experts", dim=qs[0].shape[1])
+    xs, qoff = pack_queries(qs, dtype)
+    yt, eoff = pack_sequences(es, dtype)
+    return qs, es, xs, qoff, yt, eoff
 
 
 class OnlineAligner(abc.ABC):

@@ -30,8 +30,7 @@ from foldlab.aligners.base import (
     Alignment,
     PackedOnlineAligner,
     as_sequence,
-    as_sequences,
-    pack_queries,
+    pack_pairs,
     pack_sequences,
 )
 from foldlab.errors import FoldlabError
@@ -118,10 +117,7 @@ class DTW(Aligner):
         self, queries: Sequence[np.ndarray], experts: Sequence[np.ndarray]
     ) -> list[list[Alignment]]:
         """Every query against every expert (``result[q][e]``), pairs in parallel (numba ``prange``)."""
-        qs = as_sequences(queries, "queries")
-        es = as_sequences(experts, "experts", dim=qs[0].shape[1])
-        xs, qoff = pack_queries(qs, self._np_dtype)
-        yt, eoff = pack_sequences(es, self._np_dtype)
+        qs, es, xs, qoff, yt, eoff = pack_pairs(queries, experts, self._np_dtype)
         nq, ne = len(qs), len(es)
         sizes = np.array([len(q) + len(e) for q in qs for e in es], dtype=np.int64)
         poff = np.zeros(nq * ne + 1, dtype=np.int64)

@@ -33,8 +33,7 @@ from foldlab.aligners.base import (
     Alignment,
     PackedOnlineAligner,
     as_sequence,
-    as_sequences,
-    pack_queries,
+    pack_pairs,
     pack_sequences,
 )
 from foldlab.aligners.dtw import _dtype
@@ -85,10 +84,7 @@ class ProgressDTW(Aligner):
         self, queries: Sequence[np.ndarray], experts: Sequence[np.ndarray]
     ) -> list[list[Alignment]]:
         """Every query against every expert (``result[q][e]``), pairs in parallel (numba ``prange``)."""
-        qs = as_sequences(queries, "queries")
-        es = as_sequences(experts, "experts", dim=qs[0].shape[1])
-        xs, qoff = pack_queries(qs, self._np_dtype)
-        yt, eoff = pack_sequences(es, self._np_dtype)
+        qs, es, xs, qoff, yt, eoff = pack_pairs(queries, experts, self._np_dtype)
         ne = len(es)
         costs = np.empty(len(qs) * ne, dtype=np.float64)
         path_j = np.empty(ne * int(qoff[-1]), dtype=np.int64)
