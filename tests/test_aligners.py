@@ -131,16 +131,20 @@ def test_progress_online_equals_offline_bit_for_bit(rng, dtype, open_begin):
     assert online.t == 1 and (open_begin or idx.tolist() == [0, 0, 0, 0])
 
 
-def test_progress_align_many_equals_align(rng):
-    queries = [rng.normal(size=(n, 5)) for n in (12, 30, 1)]
-    experts = [rng.normal(size=(m, 5)) for m in (20, 9)]
-    aligner = ProgressDTW(max_step=2)
+def assert_align_many_equals_align(aligner, queries, experts):
+    """The batch API gives, pair by pair, exactly the cost and path of ``align``."""
     many = aligner.align_many(queries, experts)
     for q, row in zip(queries, many, strict=True):
         for e, a in zip(experts, row, strict=True):
             b = aligner.align(q, e)
             assert a.cost == b.cost
             np.testing.assert_array_equal(a.path, b.path)
+
+
+def test_progress_align_many_equals_align(rng):
+    queries = [rng.normal(size=(n, 5)) for n in (12, 30, 1)]
+    experts = [rng.normal(size=(m, 5)) for m in (20, 9)]
+    assert_align_many_equals_align(ProgressDTW(max_step=2), queries, experts)
 
 
 def test_window_min_equals_naive(rng):
@@ -194,12 +198,7 @@ def test_dtw_align_many_equals_align(rng, pattern):
     queries = [rng.normal(size=(n, 3)) for n in (7, 19)]
     experts = [rng.normal(size=(m, 3)) for m in (11, 13, 4)]
     for aligner in (DTW(step_pattern=pattern), DTW(step_pattern=pattern, open_end=True, window=15)):
-        many = aligner.align_many(queries, experts)
-        for q, row in zip(queries, many, strict=True):
-            for e, a in zip(experts, row, strict=True):
-                b = aligner.align(q, e)
-                assert a.cost == b.cost
-                np.testing.assert_array_equal(a.path, b.path)
+        assert_align_many_equals_align(aligner, queries, experts)
 
 
 def test_dtw_of_identical_sequences_is_zero_on_the_diagonal(rng):

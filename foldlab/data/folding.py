@@ -15,7 +15,6 @@ honoured as in DATA.md.
 from __future__ import annotations
 
 import bisect
-import json
 import warnings
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from foldlab.data.layout import (
     _common_cameras,
     _common_length,
     count_frames,
+    read_json_object,
 )
 
 __all__ = ["NO_PHASE", "is_folding_layout", "phases_from_changes", "read_folding_demos"]
@@ -65,12 +65,7 @@ def phases_from_changes(changes: dict, num_frames: int, source: Path | str = ANN
 
 
 def _read_annotations(path: Path) -> dict:
-    try:
-        ann = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise DatasetError(f"{path}: not valid JSON ({e})") from e
-    if not isinstance(ann, dict):
-        raise DatasetError(f"{path}: expected a JSON object with 'nb_frames' and 'subtask_changes'")
+    ann = read_json_object(path, "with 'nb_frames' and 'subtask_changes'")
     nb = ann.get("nb_frames")
     if nb is not None and (isinstance(nb, bool) or not isinstance(nb, int) or nb <= 0):
         raise DatasetError(f"{path}: 'nb_frames' must be a positive integer, got {nb!r}")

@@ -348,16 +348,23 @@ def _common_length(demo_dir: Path, counts: dict[str, int]) -> int:
     return lo
 
 
+def read_json_object(path: Path, expected: str) -> dict[str, Any]:
+    """The JSON object in ``path``; a file that is not valid JSON, or holds anything but an object, is a
+    ``DatasetError`` naming the file and ``expected`` (what the object should look like)."""
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DatasetError(f"{path}: not valid JSON ({e})") from e
+    if not isinstance(value, dict):
+        raise DatasetError(f"{path}: must hold a JSON object {expected}, got {type(value).__name__}")
+    return value
+
+
 def _read_meta(demo_dir: Path) -> dict[str, Any]:
     path = demo_dir / "meta.json"
     if not path.exists():
         return {}
-    try:
-        meta = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise DatasetError(f"{path}: not valid JSON ({e})") from e
-    if not isinstance(meta, dict):
-        raise DatasetError(f"{path}: must hold a JSON object such as {{\"fps\": 10}}, got {type(meta).__name__}")
+    meta = read_json_object(path, 'such as {"fps": 10}')
     if "fps" in meta:
         fps = meta["fps"]
         if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
@@ -545,7 +552,8 @@ def _common_cameras(root: Path, found: dict[str, dict[str, Path]]) -> list[str]:
     return sorted(expected)
 
 
-def _read_id_list(path: Path) -> list[str]:
+def read_id_list(path: Path) -> list[str]:
+    """The ids in a one-per-line file (``experts.txt``); ``#`` starts a comment."""
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as e:
@@ -559,13 +567,9 @@ def _read_id_list(path: Path) -> list[str]:
 
 
 def _read_splits(path: Path, demos: dict[str, Demo]) -> dict[str, list[str]]:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise DatasetError(f"{path}: not valid JSON ({e})") from e
-    if not isinstance(data, dict) or set(data) - set(SPLITS):
-        keys = sorted(data) if isinstance(data, dict) else type(data).__name__
-        raise DatasetError(f"{path}: expected an object with keys among {list(SPLITS)}, got {keys}")
+    data = read_json_object(path, f"with keys among {list(SPLITS)}")
+    if set(data) - set(SPLITS):
+        raise DatasetError(f"{path}: expected an object with keys among {list(SPLITS)}, got {sorted(data)}")
     splits: dict[str, list[str]] = {}
     owner: dict[str, str] = {}
     for name in SPLITS:
@@ -636,7 +640,7 @@ def build_index(
     experts_path, splits_path = root / "experts.txt", root / "splits.json"
     experts: list[str] | None = None
     if experts_path.exists():
-        experts = _read_id_list(experts_path)
+        experts = read_id_list(experts_path)
         for e in experts:
             if e not in demos:
                 raise DatasetError(f"{experts_path}: expert {e!r} is not a demo of {root}{_suggest(e, demos)}")

@@ -159,11 +159,9 @@ def load_index_for(embedder: Any, data: str | Path | None = None, experts_file: 
 def _read_experts(path: Path, index: Any) -> list[str]:
     if not path.is_file():
         raise EvaluationError(f"{path}: experts file not found")
-    ids = []
-    for line in path.read_text().splitlines():
-        line = line.split("#", 1)[0].strip()
-        if line:
-            ids.append(line)
+    from foldlab.data.layout import read_id_list
+
+    ids = read_id_list(path)
     unknown = [i for i in ids if i not in index.demos]
     if unknown:
         raise EvaluationError(f"{path}: expert ids not in the dataset {index.root}: {', '.join(unknown[:5])}")
