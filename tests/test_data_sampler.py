@@ -18,6 +18,7 @@ from foldlab.data import DatasetError, FrameCache, load_dataset
 from foldlab.data.augment import Augment
 from foldlab.data.datamodule import FoldDataModule
 from foldlab.data.sampler import MultiViewBatchSampler, TimeContrastiveDataset, make_loader
+from foldlab.errors import FoldlabError
 
 EPS_S = 0.5  # the paper's smallest eps
 
@@ -249,3 +250,70 @@ def test_lightning_ddp_keeps_the_sampler(tiny_dataset: Path) -> None:
     assert trainer._accelerator_connector.is_distributed
     assert not trainer._data_connector._requires_distributed_sampler(loader)
     assert trainer._data_connector._requires_distributed_sampler(DataLoader(list(range(4)), shuffle=True))
+
+
+def test_sampler_resume_yields_the_rest_of_the_epoch_then_whole_epochs() -> None:
+    frames = {"a": 40, "b": 30, "c": 50}
+
+    def specs(sampler: MultiViewBatchSampler) -> list[tuple]:
+        return [(s.demos, s.frames.tolist(), s.seed) for s in sampler]
+
+    straight = MultiViewBatchSampler(frames, 3, 2, 4, batches_per_epoch=5, seed=3)
+    straight.set_epoch(2)
+    epoch2 = specs(straight)
+    straight.set_epoch(3)
+    epoch3 = specs(straight)
+
+    resumed = MultiViewBatchSampler(frames, 3, 2, 4, batches_per_epoch=5, seed=3)
+    resumed.resume(2, 3)
+    resumed.set_epoch(2)  # Lightning sets the (restored) epoch again: the resume point survives it
+    assert len(resumed) == 5  # the epoch's length is unchanged; only its first batches are dropped
+    assert specs(resumed) == epoch2[3:]
+    assert specs(resumed) == epoch2  # dropped once: a second pass is the whole epoch
+    resumed.resume(2, 1)
+    resumed.set_epoch(3)  # a new epoch forgets a resume point of another epoch
+    assert specs(resumed) == epoch3
+    with pytest.raises(FoldlabError, match=r"batches_done=6.*\[0, 5\]"):
+        resumed.resume(0, 6)
+    with pytest.raises(FoldlabError, match="epoch=-1"):
+        resumed.resume(-1, 0)
+
+
+class StopAt(L.Callback):
+    """Dies when a step starts, as a killed job would (the checkpoints written so far stay)."""
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if trainer.global_step == self.step:
+            raise RuntimeError("killed")
+
+
+@pytest.mark.parametrize("kill_at", [3, 6])  # mid-epoch 0, and mid-epoch 1 (4 batches per epoch)
+def test_resumed_fit_sees_the_batches_of_an_uninterrupted_one(tiny_dataset: Path, tmp_path: Path,
+                                                              kill_at: int) -> None:
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    def fit(run: str, callbacks=(), ckpt_path=None) -> TinyModel:
+        L.seed_everything(0)
+        dm = FoldDataModule(root=str(tiny_dataset), image_size=16, demos_per_batch=2, steps_per_demo=3,
+                            batches_per_epoch=4, val_batches=1, augment=True)
+        model = TinyModel()
+        trainer = L.Trainer(max_steps=9, accelerator="cpu", devices=1, default_root_dir=str(tmp_path / run),
+                            logger=False, enable_progress_bar=False, enable_model_summary=False,
+                            num_sanity_val_steps=0, val_check_interval=2, callbacks=list(callbacks))
+        trainer.fit(model, datamodule=dm, ckpt_path=ckpt_path)
+        assert trainer.global_step == 9
+        return model
+
+    straight = fit("straight")
+    every_step = ModelCheckpoint(dirpath=tmp_path / "ckpt", every_n_train_steps=1, save_last=True, save_top_k=0)
+    with pytest.raises(RuntimeError, match="killed"):
+        fit("killed", [every_step, StopAt(kill_at)])
+    resumed = fit("resumed", ckpt_path=str(tmp_path / "ckpt" / "last.ckpt"))
+    assert len(resumed.seen) == 9 - kill_at
+    for step, (x, y) in enumerate(zip(straight.seen[kill_at:], resumed.seen, strict=True), start=kill_at):
+        assert torch.equal(x, y), f"step {step}: the resumed run drew other frames"
+    for p, q in zip(straight.parameters(), resumed.parameters(), strict=True):
+        assert torch.equal(p, q)

@@ -50,6 +50,9 @@ class FoldDataModule(L.LightningDataModule):
 
     After ``setup``, ``.index`` is the :class:`DemoIndex` and ``.cache`` the :class:`FrameCache`. When the
     experts (or splits) were drawn, they are written to ``trainer.log_dir/experts.txt`` (``splits.json``).
+
+    Checkpoints carry the training sampler's position (epoch, batches done in it); resuming from one
+    (``--ckpt_path``) continues with the batches an uninterrupted run would have drawn.
     """
 
     def __init__(
@@ -76,6 +79,7 @@ class FoldDataModule(L.LightningDataModule):
         self.save_hyperparameters()
         self.index: DemoIndex | None = None
         self.cache: FrameCache | None = None
+        self._resume_at: tuple[int, int] | None = None  # (epoch, batches done) from a checkpoint
 
     @property
     def batch_size(self) -> int:
@@ -177,8 +181,39 @@ class FoldDataModule(L.LightningDataModule):
     def train_dataloader(self) -> DataLoader:
         """``batches_per_epoch`` augmented batches of the train split, new ones every epoch."""
         hp = self.hparams
-        return self._loader(self.index.splits["train"] if self.index else [], hp.batches_per_epoch, hp.seed,
-                            fixed=False, augment=hp.augment)
+        loader = self._loader(self.index.splits["train"] if self.index else [], hp.batches_per_epoch, hp.seed,
+                              fixed=False, augment=hp.augment)
+        if self._resume_at is not None:
+            loader.sampler.resume(*self._resume_at)
+            self._resume_at = None
+        return loader
+
+    def state_dict(self) -> dict[str, int]:
+        """The training sampler's position, saved in every checkpoint: epoch and batches trained in it."""
+        trainer = self.trainer
+        if trainer is None:
+            return {}
+        loop = trainer.fit_loop
+        # ``processed`` counts the batches whose step ran, also when the checkpoint is written inside
+        # on_train_batch_end (where ``completed`` does not count the current batch yet).
+        done = loop.epoch_loop.batch_progress.current.processed
+        return {"epoch": int(trainer.current_epoch), "batches_done": int(done)}
+
+    def load_state_dict(self, state_dict: dict[str, int]) -> None:
+        """Restore the sampler's position (Lightning calls this before building the training loader)."""
+        if not state_dict:
+            return
+        epoch, done = state_dict.get("epoch"), state_dict.get("batches_done")
+        if not (isinstance(epoch, int) and isinstance(done, int)):
+            raise FoldlabError(
+                f"checkpoint: FoldDataModule state {state_dict!r}: expected integers 'epoch' and 'batches_done'"
+            )
+        if done >= self.hparams.batches_per_epoch:  # saved at an epoch's end: the next epoch starts whole
+            epoch, done = epoch + 1, 0
+        self._resume_at = (epoch, done)
+        # Lightning warns that a mid-epoch resume is unreliable unless the loader itself is stateful; this
+        # datamodule restores the sampler instead, so the warning would be wrong here.
+        warnings.filterwarnings("ignore", message="You're resuming from a checkpoint that ended before the epoch")
 
     def val_dataloader(self) -> DataLoader:
         """``val_batches`` batches of the val split, the same every epoch, not augmented."""

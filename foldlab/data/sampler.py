@@ -17,6 +17,13 @@ and under DDP each rank draws different batches (each rank yields ``batches_per_
 The sampler subclasses ``DistributedSampler`` so that Lightning keeps it instead of wrapping it in its own
 distributed sampler; the rank is read from ``torch.distributed`` when it is initialised. ``fixed=True``
 (validation) ignores the epoch: the same batches every time.
+
+**Resuming mid-epoch.** Batch ``i`` of an epoch is a function of ``(seed, rank, epoch, i)`` alone, so a run
+restarted from a checkpoint taken after ``n`` batches of epoch ``e`` gets the rest of that epoch exactly:
+``resume(e, n)`` makes the next iteration draw and drop the first ``n`` specs (cheap: no image is read) and
+yield the others. :class:`~foldlab.data.datamodule.FoldDataModule` saves ``(e, n)`` in every checkpoint and
+calls ``resume`` when Lightning restores one, so ``--ckpt_path`` continues with the same batches an
+uninterrupted run would have seen.
 """
 
 from __future__ import annotations
@@ -97,6 +104,7 @@ class MultiViewBatchSampler(DistributedSampler):
         self.fixed = fixed
         self._rank = rank
         self.epoch = 0
+        self._skip = 0  # batches of the current epoch to drop once (resume)
         self.shuffle = not fixed
         self.drop_last = False
 
@@ -125,15 +133,36 @@ class MultiViewBatchSampler(DistributedSampler):
 
     def set_epoch(self, epoch: int) -> None:
         """Called by Lightning at each epoch start; changes the batches unless ``fixed``."""
+        if int(epoch) != self.epoch:
+            self._skip = 0  # a resume point belongs to its own epoch
         self.epoch = int(epoch)
+
+    def resume(self, epoch: int, batches_done: int) -> None:
+        """Continue epoch ``epoch`` after its first ``batches_done`` batches (see "Resuming mid-epoch").
+
+        The next iteration yields ``batches_per_epoch - batches_done`` batches, identical to the tail of
+        the uninterrupted epoch; later iterations are whole epochs again.
+        """
+        if not (isinstance(epoch, int) and epoch >= 0):
+            raise FoldlabError(f"resume: epoch={epoch!r}: expected an integer >= 0")
+        if not (isinstance(batches_done, int) and 0 <= batches_done <= self.batches_per_epoch):
+            raise FoldlabError(
+                f"resume: batches_done={batches_done!r}: expected an integer in [0, {self.batches_per_epoch}] "
+                "(batches_per_epoch); was the checkpoint written with another batches_per_epoch?"
+            )
+        self.epoch = epoch  # set here too: with workers, the first batches are drawn before set_epoch
+        self._skip = batches_done
 
     def __len__(self) -> int:
         return self.batches_per_epoch
 
     def __iter__(self):
         rng = np.random.default_rng([self.seed, self.rank, 0 if self.fixed else self.epoch])
-        for _ in range(self.batches_per_epoch):
-            yield self._draw(rng)
+        skip, self._skip = self._skip, 0
+        for i in range(self.batches_per_epoch):
+            spec = self._draw(rng)
+            if i >= skip:
+                yield spec
 
     def _draw(self, rng: np.random.Generator) -> BatchSpec:
         n = len(self.demo_ids)
