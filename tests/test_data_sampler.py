@@ -317,3 +317,24 @@ def test_resumed_fit_sees_the_batches_of_an_uninterrupted_one(tiny_dataset: Path
         assert torch.equal(x, y), f"step {step}: the resumed run drew other frames"
     for p, q in zip(straight.parameters(), resumed.parameters(), strict=True):
         assert torch.equal(p, q)
+
+
+def test_datamodule_augment_takes_augment_options(tiny_dataset: Path) -> None:
+    def first_batch(augment) -> dict:
+        dm = FoldDataModule(root=str(tiny_dataset), image_size=16, demos_per_batch=2, steps_per_demo=3,
+                            batches_per_epoch=1, augment=augment)
+        dm.setup("fit")
+        return next(iter(dm.train_dataloader()))
+
+    plain = first_batch(False)
+    identity = {"brightness": 0, "contrast": 0, "saturation": 0, "hue": 0, "crop_scale": (1.0, 1.0)}
+    assert torch.equal(first_batch(identity)["images"], plain["images"])  # every transform switched off
+    brighter = first_batch({**identity, "brightness": 0.5})["images"]
+    assert not torch.equal(brighter, plain["images"])
+    # Only the brightness changed: per (demo, camera) a brightness factor scales the images (up to clamping).
+    ratio = brighter.flatten(1).sum(1) / plain["images"].flatten(1).sum(1)
+    assert torch.allclose(ratio.view(2, 3, 3)[:, 0], ratio.view(2, 3, 3)[:, 1], atol=0.05)
+    with pytest.raises(FoldlabError, match=r"unknown option\(s\) \['brightnes'\]; accepted: \['brightness'"):
+        FoldDataModule(root=str(tiny_dataset), augment={"brightnes": 0.2})
+    with pytest.raises(FoldlabError, match="augment='yes': expected true, false or a mapping"):
+        FoldDataModule(root=str(tiny_dataset), augment="yes")

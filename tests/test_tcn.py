@@ -7,6 +7,7 @@ import pytest
 import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 
+from foldlab.errors import FoldlabError
 from foldlab.miners import Triplets
 from foldlab.models import TCN, TCNModule, triplet_margin_loss
 
@@ -59,7 +60,16 @@ def make_batches(n: int, seed: int, demos: int = 6, per_batch: int = 2, steps: i
     return batches
 
 
-def loader(batches: list[dict]) -> torch.utils.data.DataLoader:
+class IterBatches(torch.utils.data.IterableDataset):
+    """Batches with no length: the training length is unknown."""
+    def __init__(self, batches: list[dict]) -> None:
+        self.batches = batches
+
+    def __iter__(self):
+        return iter(self.batches)
+
+
+def loader(batches) -> torch.utils.data.DataLoader:
     return torch.utils.data.DataLoader(batches, batch_size=None, shuffle=False)
 
 
@@ -110,6 +120,44 @@ def test_curriculum_follows_trainer_progress(data) -> None:
     trainer(max_steps=8, callbacks=[rec]).fit(model, loader(data["train"]))
     assert rec.progress == pytest.approx([i / 8 for i in range(8)])
     assert model.miner.difficulty > 0  # the default linear curriculum has left its start
+
+
+class LearningRates(Callback):
+    def __init__(self) -> None:
+        self.lrs: list[float] = []
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        self.lrs.append(trainer.optimizers[0].param_groups[0]["lr"])
+
+
+def test_cosine_schedule_warms_up_then_decays_to_zero(data) -> None:
+    rec = LearningRates()
+    model = TCNModule(**dict(TINY, lr=1e-2), lr_schedule="cosine", lr_warmup=0.25)
+    trainer(max_steps=12, callbacks=[rec]).fit(model, loader(data["train"]))
+    lrs = rec.lrs
+    assert len(lrs) == 12
+    assert lrs[:3] == pytest.approx([1e-2 / 3, 2e-2 / 3, 1e-2])  # linear warm-up over 3 of 12 steps
+    assert max(lrs) == pytest.approx(1e-2)
+    assert all(a >= b for a, b in zip(lrs[2:], lrs[3:]))  # then monotone decay...
+    assert lrs[-1] < 0.05 * 1e-2  # ...to about 0 at the last step
+    constant = LearningRates()
+    trainer(max_steps=3, callbacks=[constant]).fit(TCNModule(**TINY), loader(data["train"]))
+    assert constant.lrs == [TINY["lr"]] * 3  # the paper's constant rate stays the default
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"lr_schedule": "step"}, r"lr_schedule must be one of \('constant', 'cosine'\); got 'step'"),
+    ({"lr_warmup": 1.0}, r"lr_warmup must be a fraction of training in \[0, 1\); got 1.0"),
+])
+def test_bad_lr_schedule_is_a_clear_error(kwargs, match) -> None:
+    with pytest.raises(FoldlabError, match=match):
+        TCNModule(**TINY, **kwargs)
+
+
+def test_a_schedule_needs_the_training_length(data) -> None:
+    model = TCNModule(**TINY, lr_schedule="cosine")
+    with pytest.raises(FoldlabError, match="need the training length; set trainer.max_steps"):
+        trainer(max_epochs=-1, max_steps=-1).fit(model, loader(IterBatches(data["train"])))
 
 
 def _weights_after(steps: int, batches: list[dict]) -> list[torch.Tensor]:

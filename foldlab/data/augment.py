@@ -94,7 +94,7 @@ class Augment:
         if hue:
             steps.append(HueRotate(hue))
         self.size = size
-        self.transform = v2.Compose(steps)
+        self.transform = v2.Compose(steps) if steps else v2.Identity()  # everything switched off
 
     def __call__(self, images: torch.Tensor) -> torch.Tensor:
         """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W)."""

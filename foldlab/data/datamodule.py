@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import inspect
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import lightning as L
 from torch.utils.data import DataLoader
@@ -24,6 +27,21 @@ from foldlab.errors import FoldlabError
 __all__ = ["FoldDataModule"]
 
 
+def _augmentation(spec: bool | Mapping[str, Any] | None, size: int) -> Augment | None:
+    """The ``augment`` option as an :class:`Augment` (or None): a bool, or a mapping of its options."""
+    if spec is None or spec is False:
+        return None
+    if spec is True:
+        return Augment(size)
+    if isinstance(spec, Mapping):
+        accepted = [p for p in inspect.signature(Augment).parameters if p != "size"]
+        unknown = sorted(set(spec) - set(accepted))
+        if unknown:
+            raise FoldlabError(f"augment: unknown option(s) {unknown}; accepted: {accepted}")
+        return Augment(size, **spec)
+    raise FoldlabError(f"augment={spec!r}: expected true, false or a mapping of Augment options")
+
+
 class FoldDataModule(L.LightningDataModule):
     """Time-contrastive batches from a dataset folder (DATA.md layout or the paper's folding layout).
 
@@ -41,7 +59,9 @@ class FoldDataModule(L.LightningDataModule):
         num_workers: DataLoader workers (the cache makes 0 fast enough on small images).
         seed: seeds the split/expert draw (when not given by files), the sampler and the synthetic dataset.
         cache_dir: frame cache location (default ``$FOLDLAB_CACHE`` or ``~/.cache/foldlab``).
-        augment: colour jitter + small crop/affine on training batches, one draw per (demo, camera).
+        augment: colour jitter + small crop/affine on training batches, one draw per (demo, camera):
+            ``true`` (the defaults of :class:`~foldlab.data.augment.Augment`), ``false``, or a mapping of
+            ``Augment`` options (``{brightness: 0.1, crop_scale: [0.9, 1.0]}``), the others keeping their defaults.
         fps: frame rate where neither meta.json nor the video container gives one.
         synthesize: ``"quick"`` or ``"default"``: generate the synthetic dataset at ``root`` when it is missing.
         split_fractions: (train, val, test) fractions when the dataset has no splits.json.
@@ -66,7 +86,7 @@ class FoldDataModule(L.LightningDataModule):
         num_workers: int = 0,
         seed: int = 0,
         cache_dir: str | None = None,
-        augment: bool = True,
+        augment: bool | dict[str, Any] = True,
         fps: float | None = None,
         synthesize: str | None = None,
         split_fractions: tuple[float, float, float] = (0.8, 0.1, 0.1),
@@ -74,6 +94,7 @@ class FoldDataModule(L.LightningDataModule):
         layout: str = "auto",
     ) -> None:
         super().__init__()
+        _augmentation(augment, image_size)  # a bad option fails here, not at the first batch
         if synthesize is not None and synthesize not in ("quick", "default"):
             raise FoldlabError(f"synthesize={synthesize!r}; accepted: 'quick', 'default' or None")
         self.save_hyperparameters()
@@ -162,7 +183,8 @@ class FoldDataModule(L.LightningDataModule):
         if self.index.splits_drawn:
             write_splits(self.index, Path(log_dir) / "splits.json")
 
-    def _loader(self, ids: list[str], batches: int, seed: int, fixed: bool, augment: bool) -> DataLoader:
+    def _loader(self, ids: list[str], batches: int, seed: int, fixed: bool,
+                augment: bool | Mapping[str, Any]) -> DataLoader:
         if self.index is None or self.cache is None:
             raise RuntimeError("call setup() before asking for a dataloader")
         hp = self.hparams
@@ -175,7 +197,7 @@ class FoldDataModule(L.LightningDataModule):
             seed=seed,
             fixed=fixed,
         )
-        dataset = TimeContrastiveDataset(self.index, self.cache, Augment(hp.image_size) if augment else None)
+        dataset = TimeContrastiveDataset(self.index, self.cache, _augmentation(augment, hp.image_size))
         return make_loader(dataset, sampler, num_workers=hp.num_workers)
 
     def train_dataloader(self) -> DataLoader:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import lightning as L
@@ -23,7 +24,7 @@ from foldlab.miners.base import Miner, Triplets
 from foldlab.models.head import EmbeddingHead
 from foldlab.registry import BACKBONES, MINERS
 
-__all__ = ["TCN", "TCNModule", "triplet_margin_loss"]
+__all__ = ["LR_SCHEDULES", "TCN", "TCNModule", "lr_factor", "triplet_margin_loss"]
 
 
 def triplet_margin_loss(embeddings: torch.Tensor, triplets: Triplets, margin: float) -> torch.Tensor:
@@ -78,6 +79,20 @@ def _backbone_spec(spec: str | Mapping[str, Any]) -> dict[str, Any]:
     )
 
 
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def lr_factor(step: int, *, total: float, schedule: str, warmup: float) -> float:
+    """The learning rate at optimiser step ``step`` as a fraction of ``lr`` (see ``TCNModule``'s lr_schedule)."""
+    fraction = min(1.0, step / total)
+    if fraction < warmup:
+        return min(1.0, (step + 1) / (warmup * total))
+    if schedule == "constant":
+        return 1.0
+    ramp = (fraction - warmup) / (1.0 - warmup)
+    return 0.5 * (1.0 + math.cos(math.pi * ramp))
+
+
 class TCNModule(L.LightningModule):
     """Lightning training of a :class:`TCN` with time-contrastive triplet mining.
 
@@ -89,6 +104,10 @@ class TCNModule(L.LightningModule):
         margin: the triplet margin alpha on squared distances (Table 2: 0.2).
         eps_seconds: max |dt| between an anchor and a positive, in seconds (Table 2: 3 s).
         lr, weight_decay: Adam's.
+        lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
+            training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
+            short run.
+        lr_warmup: fraction of training over which the rate rises linearly from 0 to ``lr`` (either schedule).
         normalize: L2-normalise the embeddings (see :class:`EmbeddingHead` for why it is the default).
         fc_dim: width of the first fully connected layer (Fig. 5: 2048).
         conv_channels: the head's four conv layers' widths.
@@ -111,6 +130,8 @@ class TCNModule(L.LightningModule):
         eps_seconds: float = 3.0,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
+        lr_schedule: str = "constant",
+        lr_warmup: float = 0.0,
         normalize: bool = True,
         fc_dim: int = 2048,
         conv_channels: tuple[int, int, int, int] = (128, 128, 64, 32),
@@ -125,6 +146,10 @@ class TCNModule(L.LightningModule):
             raise FoldlabError(f"TCNModule: eps_seconds must be >= 0; got {eps_seconds!r}")
         if not (lr > 0):
             raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
+        if lr_schedule not in LR_SCHEDULES:
+            raise FoldlabError(f"TCNModule: lr_schedule must be one of {LR_SCHEDULES}; got {lr_schedule!r}")
+        if not (0.0 <= lr_warmup < 1.0):
+            raise FoldlabError(f"TCNModule: lr_warmup must be a fraction of training in [0, 1); got {lr_warmup!r}")
         if int(image_size) < 8:
             raise FoldlabError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
         net = BACKBONES.build(_backbone_spec(backbone))
@@ -210,6 +235,8 @@ class TCNModule(L.LightningModule):
         self.miner.set_progress(self._progress())
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        if self.hparams.lr_schedule != "constant" or self.hparams.lr_warmup:
+            self.log("train/lr", self.optimizers().param_groups[0]["lr"], on_step=True, batch_size=1)
         return self._step(batch, "train")
 
     def on_validation_epoch_start(self) -> None:
@@ -221,9 +248,21 @@ class TCNModule(L.LightningModule):
     def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         return self._step(batch, "test")
 
-    def configure_optimizers(self) -> torch.optim.Optimizer:
+    def configure_optimizers(self) -> Any:
         params = [p for p in self.parameters() if p.requires_grad]
-        return torch.optim.Adam(params, lr=float(self.hparams.lr), weight_decay=float(self.hparams.weight_decay))
+        optimizer = torch.optim.Adam(params, lr=float(self.hparams.lr), weight_decay=float(self.hparams.weight_decay))
+        schedule, warmup = self.hparams.lr_schedule, float(self.hparams.lr_warmup)
+        if schedule == "constant" and warmup == 0.0:
+            return optimizer
+        total = float(self.trainer.estimated_stepping_batches)
+        if not math.isfinite(total) or total <= 0:
+            raise FoldlabError(
+                f"TCNModule: lr_schedule={schedule!r} / lr_warmup={warmup} need the training length; set "
+                "trainer.max_steps or max_epochs"
+            )
+        scale = partial(lr_factor, total=total, schedule=schedule, warmup=warmup)
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, scale)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     # -- checkpoints ------------------------------------------------------------------------------
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
