@@ -80,3 +80,19 @@ def test_bad_arguments_are_clear_errors() -> None:
         EmbeddingHead(16, embedding_dim=0)
     with pytest.raises(ValueError, match="temperature must be > 0"):
         SpatialSoftArgmax(temperature=0.0)
+    with pytest.raises(ValueError, match=r"pooling must be one of \('soft_argmax', 'soft_argmax\+mean'\); got 'max'"):
+        EmbeddingHead(16, pooling="max")
+
+
+def test_mean_pooling_sees_what_the_coordinates_cannot() -> None:
+    """Flat maps of any level have their soft-argmax in the centre; only the mean tells them apart."""
+    torch.manual_seed(0)
+    paper = EmbeddingHead(4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4))
+    both = EmbeddingHead(4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4), pooling="soft_argmax+mean")
+    assert both.fc1.in_features == 3 * 4 and paper.fc1.in_features == 2 * 4
+    dim, bright = torch.full((1, 4, 6, 6), 0.5), torch.full((1, 4, 6, 6), 3.0)
+    torch.testing.assert_close(paper.pool(dim), paper.pool(bright))
+    torch.testing.assert_close(both.pool(bright), torch.tensor([[0.0] * 8 + [3.0] * 4]))
+    out = both(torch.randn(3, 4, 6, 6))
+    assert out.shape == (3, 8)
+    torch.testing.assert_close(out.norm(dim=1), torch.ones(3))

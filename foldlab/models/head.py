@@ -11,7 +11,9 @@ from torch import nn
 
 from foldlab.errors import FoldlabError
 
-__all__ = ["EmbeddingHead", "SpatialSoftArgmax", "glorot_init"]
+__all__ = ["POOLINGS", "EmbeddingHead", "SpatialSoftArgmax", "glorot_init"]
+
+POOLINGS = ("soft_argmax", "soft_argmax+mean")
 
 
 class SpatialSoftArgmax(nn.Module):
@@ -31,6 +33,13 @@ class SpatialSoftArgmax(nn.Module):
             self.log_temperature = nn.Parameter(log_t)
         else:
             self.register_buffer("log_temperature", log_t)
+
+    def pool(self, maps: torch.Tensor) -> torch.Tensor:
+        """The last conv's maps (B, C, h, w) -> (B, 2C) coordinates, or (B, 3C) with their mean activations."""
+        pooled = self.soft_argmax(maps)
+        if self.pooling == "soft_argmax+mean":  # where each feature is, and how strongly it is present
+            pooled = torch.cat((pooled, maps.float().mean(dim=(2, 3))), dim=1)
+        return pooled
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         b, c, h, w = features.shape
@@ -59,7 +68,8 @@ class EmbeddingHead(nn.Module):
     ``conv_channels`` sets the four trainable 3x3 conv layers (stride 1, so the soft-argmax keeps the
     backbone's resolution), each followed by BatchNorm (``batch_norm``) and ReLU; then the spatial
     soft-argmax gives 2 coordinates per channel of the last conv; then FC ``fc_dim`` + ReLU and FC
-    ``embedding_dim``.
+    ``embedding_dim``. ``pooling="soft_argmax+mean"`` adds each channel's mean activation to the
+    coordinates (3 numbers per channel instead of 2).
 
     ``normalize`` (default True) L2-normalises the embeddings. Why: the triplet margin (Table 2: 0.2)
     acts on squared Euclidean distances, and without a fixed scale the network can satisfy any margin
@@ -78,8 +88,11 @@ class EmbeddingHead(nn.Module):
         normalize: bool = True,
         batch_norm: bool = True,
         learn_temperature: bool = True,
+        pooling: str = "soft_argmax",
     ) -> None:
         super().__init__()
+        if pooling not in POOLINGS:
+            raise FoldlabError(f"EmbeddingHead: pooling must be one of {POOLINGS}; got {pooling!r}")
         conv_channels = tuple(int(c) for c in conv_channels)
         if len(conv_channels) != 4 or min(conv_channels) < 1:
             raise FoldlabError(
@@ -99,15 +112,24 @@ class EmbeddingHead(nn.Module):
             cin = cout
         self.convs = nn.Sequential(*layers)
         self.soft_argmax = SpatialSoftArgmax(learnable=learn_temperature)
-        self.fc1 = nn.Linear(2 * conv_channels[-1], fc_dim)
+        self.pooling = pooling
+        pooled = (2 if pooling == "soft_argmax" else 3) * conv_channels[-1]
+        self.fc1 = nn.Linear(pooled, fc_dim)
         self.fc2 = nn.Linear(fc_dim, embedding_dim)
         self.normalize = bool(normalize)
         self.embedding_dim = int(embedding_dim)
         glorot_init(self)
 
+    def pool(self, maps: torch.Tensor) -> torch.Tensor:
+        """The last conv's maps (B, C, h, w) -> (B, 2C) coordinates, or (B, 3C) with their mean activations."""
+        pooled = self.soft_argmax(maps)
+        if self.pooling == "soft_argmax+mean":  # where each feature is, and how strongly it is present
+            pooled = torch.cat((pooled, maps.float().mean(dim=(2, 3))), dim=1)
+        return pooled
+
     def forward(self, features: torch.Tensor) -> torch.Tensor:
-        keypoints = self.soft_argmax(self.convs(features))
-        x = self.fc2(F.relu(self.fc1(keypoints.to(self.fc1.weight.dtype))))
+        pooled = self.pool(self.convs(features))
+        x = self.fc2(F.relu(self.fc1(pooled.to(self.fc1.weight.dtype))))
         if self.normalize:
             x = F.normalize(x.float(), dim=-1)
         return x

@@ -111,6 +111,9 @@ class TCNModule(L.LightningModule):
         normalize: L2-normalise the embeddings (see :class:`EmbeddingHead` for why it is the default).
         fc_dim: width of the first fully connected layer (Fig. 5: 2048).
         conv_channels: the head's four conv layers' widths.
+        pooling: ``"soft_argmax"`` (Fig. 5: each channel's expected image position) or
+            ``"soft_argmax+mean"`` (also each channel's mean activation: what is present, not only where,
+            which does not move with the camera).
         image_size: the square frame size the model is trained at; evaluation resizes frames to it, and
             training refuses batches of another size.
         channels_last: channels-last memory format (faster convolutions on GPUs with AMP).
@@ -135,6 +138,7 @@ class TCNModule(L.LightningModule):
         normalize: bool = True,
         fc_dim: int = 2048,
         conv_channels: tuple[int, int, int, int] = (128, 128, 64, 32),
+        pooling: str = "soft_argmax",
         image_size: int = 64,
         channels_last: bool = False,
     ) -> None:
@@ -154,7 +158,8 @@ class TCNModule(L.LightningModule):
             raise FoldlabError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
         net = BACKBONES.build(_backbone_spec(backbone))
         head = EmbeddingHead(
-            net.out_channels, embedding_dim, conv_channels=conv_channels, fc_dim=fc_dim, normalize=normalize
+            net.out_channels, embedding_dim, conv_channels=conv_channels, fc_dim=fc_dim, normalize=normalize,
+            pooling=pooling,
         )
         self.model = TCN(net, head, channels_last=channels_last)
         built = MINERS.build(miner)
