@@ -43,8 +43,8 @@ model:
   conv_channels: [64, 64, 32, 32]   # lighter than the paper's head (CPU); configs/paper.yaml keeps Fig. 5's sizes
   fc_dim: 512
   miner: {name: semi_hard}
-  margin: 0.2
-  eps_seconds: 1.0
+  margin: 0.8                       # Table 2's range [0.1 .. 0.8]; 0.8 > 0.2 here (README, "Training")
+  eps_seconds: 0.5                  # Table 2's 0.5 s; 1 s and 3 s learn slower at this budget
   lr: 1.0e-3
 data:
   root: data/synth-default
@@ -55,3 +55,4 @@ data:
   batches_per_epoch: 1000
   val_batches: 10
   num_workers: 0
+  augment: {crop_scale: [1.0, 1.0]} # colour jitter only: the crop slowed learning 2-3x at this budget
