@@ -138,7 +138,7 @@ def test_cosine_schedule_warms_up_then_decays_to_zero(data) -> None:
     assert len(lrs) == 12
     assert lrs[:3] == pytest.approx([1e-2 / 3, 2e-2 / 3, 1e-2])  # linear warm-up over 3 of 12 steps
     assert max(lrs) == pytest.approx(1e-2)
-    assert all(a >= b for a, b in zip(lrs[2:], lrs[3:]))  # then monotone decay...
+    assert all(a >= b for a, b in zip(lrs[2:-1], lrs[3:], strict=True))  # then monotone decay...
     assert lrs[-1] < 0.05 * 1e-2  # ...to about 0 at the last step
     constant = LearningRates()
     trainer(max_steps=3, callbacks=[constant]).fit(TCNModule(**TINY), loader(data["train"]))
