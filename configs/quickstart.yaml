@@ -46,6 +46,7 @@ model:
   margin: 0.8                       # Table 2's range [0.1 .. 0.8]; 0.8 > 0.2 here (README, "Training")
   eps_seconds: 0.5                  # Table 2's 0.5 s; 1 s and 3 s learn slower at this budget
   lr: 1.0e-3
+  lr_schedule: cosine               # decays to 0 by max_steps: +0.03 frac_pos_closer over constant (README)
 data:
   root: data/synth-default
   synthesize: default             # generate the dataset when root is missing
