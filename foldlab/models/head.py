@@ -34,13 +34,6 @@ class SpatialSoftArgmax(nn.Module):
         else:
             self.register_buffer("log_temperature", log_t)
 
-    def pool(self, maps: torch.Tensor) -> torch.Tensor:
-        """The last conv's maps (B, C, h, w) -> (B, 2C) coordinates, or (B, 3C) with their mean activations."""
-        pooled = self.soft_argmax(maps)
-        if self.pooling == "soft_argmax+mean":  # where each feature is, and how strongly it is present
-            pooled = torch.cat((pooled, maps.float().mean(dim=(2, 3))), dim=1)
-        return pooled
-
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         b, c, h, w = features.shape
         # Softmax in float32: under AMP, fp16 logits over hundreds of positions lose the peak.

@@ -240,7 +240,7 @@ class TCNModule(L.LightningModule):
         self.miner.set_progress(self._progress())
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
-        if self.hparams.lr_schedule != "constant" or self.hparams.lr_warmup:
+        if self._lr_scheduled:
             self.log("train/lr", self.optimizers().param_groups[0]["lr"], on_step=True, batch_size=1)
         return self._step(batch, "train")
 
@@ -253,12 +253,17 @@ class TCNModule(L.LightningModule):
     def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         return self._step(batch, "test")
 
+    @property
+    def _lr_scheduled(self) -> bool:
+        """Whether the rate changes during training (a schedule or a warm-up), so it needs a scheduler."""
+        return self.hparams.lr_schedule != "constant" or float(self.hparams.lr_warmup) > 0.0
+
     def configure_optimizers(self) -> Any:
         params = [p for p in self.parameters() if p.requires_grad]
         optimizer = torch.optim.Adam(params, lr=float(self.hparams.lr), weight_decay=float(self.hparams.weight_decay))
-        schedule, warmup = self.hparams.lr_schedule, float(self.hparams.lr_warmup)
-        if schedule == "constant" and warmup == 0.0:
+        if not self._lr_scheduled:
             return optimizer
+        schedule, warmup = self.hparams.lr_schedule, float(self.hparams.lr_warmup)
         total = float(self.trainer.estimated_stepping_batches)
         if not math.isfinite(total) or total <= 0:
             raise FoldlabError(
