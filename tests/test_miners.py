@@ -51,6 +51,21 @@ def ref_semi_hard(d, pos, neg, margin, difficulty=0.0, fallback="skip"):
     return out
 
 
+def ref_semi_hard_all_positives(d, pos, neg, margin, difficulty=0.0, fallback="skip"):
+    out = []
+    for a in range(len(d)):
+        if not neg[a]:
+            continue
+        for p in sorted(pos[a]):
+            dap = d[a][p]
+            window = [n for n in neg[a] if dap - difficulty * margin < d[a][n] < dap + margin]
+            if window:
+                out.append((a, p, ref_nearest(d, a, window)))
+            elif fallback == "hardest":
+                out.append((a, p, ref_nearest(d, a, neg[a])))
+    return out
+
+
 def ref_batch_hard(d, pos, neg):
     return [(a, ref_hardest_pos(d, a, pos[a]), ref_nearest(d, a, neg[a]))
             for a in range(len(d)) if pos[a] and neg[a]]
@@ -115,6 +130,20 @@ def test_semi_hard_curriculum_matches_brute_force(seed: int) -> None:
     pos, neg = ref_sets(demo.tolist(), time.tolist(), 1.0)
     got = miner.mine(emb, demo, time, eps=1.0, margin=2.0)
     assert as_list(got) == ref_semi_hard(d, pos, neg, 2.0, difficulty=0.5)
+
+
+@pytest.mark.parametrize("seed", CASES[:30])
+def test_semi_hard_all_positives_matches_brute_force(seed: int) -> None:
+    emb, demo, time = random_case(seed)
+    d = ref_dist(emb.tolist())
+    pos, neg = ref_sets(demo.tolist(), time.tolist(), 1.0)
+    for fallback, difficulty in (("skip", 0.0), ("hardest", 0.0), ("skip", 0.5)):
+        miner = SemiHardMiner(positives="all", fallback=fallback, difficulty_end=difficulty, warmup=0.0)
+        miner.set_progress(1.0)
+        got = miner.mine(emb, demo, time, eps=1.0, margin=2.0)
+        assert as_list(got) == ref_semi_hard_all_positives(d, pos, neg, 2.0, difficulty, fallback)
+        # the metrics do not depend on which triplets are mined
+        assert got.metrics["frac_pos_closer"].item() == pytest.approx(ref_metrics(d, pos, neg, 2.0)["frac_pos_closer"])
 
 
 @pytest.mark.parametrize("seed", CASES[:30])
@@ -259,6 +288,7 @@ def test_curriculum_admits_harder_negatives_later() -> None:
         ({"schedule": "exp"}, "schedule must be one of"),
         ({"difficulty_end": 2.0}, "difficulty_end must be in"),
         ({"warmup": 1.0}, "warmup must be in"),
+        ({"positives": "nearest"}, "positives must be one of"),
     ],
 )
 def test_bad_options_are_clear_errors(kwargs: dict, match: str) -> None:

@@ -14,6 +14,7 @@ __all__ = ["SemiHardMiner"]
 
 SCHEDULES = ("constant", "linear", "cosine")
 FALLBACKS = ("skip", "hardest")
+POSITIVES = ("hardest", "all")
 
 
 @MINERS.register(name="semi_hard")
@@ -39,6 +40,10 @@ class SemiHardMiner(Miner):
     end 0.5, linear after a 10% warm-up. ``difficulty_end=0`` (or ``schedule="constant"``) is the paper's
     miner with no curriculum.
 
+    **Positives** (``positives``): ``"hardest"`` (default, Algorithm 1) mines one triplet per anchor, with
+    ``p*``; ``"all"`` mines one per (anchor, positive) pair, steps 2-3 applied with ``d(a, p)`` in place of
+    ``d(a, p*)`` (FaceNet's "all anchor-positive pairs"): several times the triplets from the same batch.
+
     **Anchors with no candidate negative** (``fallback``): ``"skip"`` (default) leaves them out of the
     loss, as Algorithm 1 defines ``n*`` only over semi-hard negatives: such an anchor either already
     satisfies the margin for all negatives (its loss would be 0) or has only hard negatives, whose
@@ -52,10 +57,13 @@ class SemiHardMiner(Miner):
         difficulty_start: float = 0.0,
         difficulty_end: float = 0.5,
         warmup: float = 0.1,
+        positives: str = "hardest",
     ) -> None:
         super().__init__()
         if fallback not in FALLBACKS:
             raise FoldlabError(f"semi_hard: fallback must be one of {FALLBACKS}; got {fallback!r}")
+        if positives not in POSITIVES:
+            raise FoldlabError(f"semi_hard: positives must be one of {POSITIVES}; got {positives!r}")
         if schedule not in SCHEDULES:
             raise FoldlabError(f"semi_hard: schedule must be one of {SCHEDULES}; got {schedule!r}")
         for name, value in (("difficulty_start", difficulty_start), ("difficulty_end", difficulty_end)):
@@ -68,6 +76,7 @@ class SemiHardMiner(Miner):
         self.difficulty_start = float(difficulty_start)
         self.difficulty_end = float(difficulty_end)
         self.warmup = float(warmup)
+        self.positives = positives
 
     @property
     def difficulty(self) -> float:
@@ -82,6 +91,8 @@ class SemiHardMiner(Miner):
     def select(
         self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if self.positives == "all":
+            return self._select_all_positives(dist, pos, neg, margin=margin)
         valid = valid_anchors(pos, neg)
         p_star, d_ap = hardest_positive(dist, pos)
         lower = d_ap - self.difficulty * margin
@@ -94,11 +105,30 @@ class SemiHardMiner(Miner):
         anchor = has.nonzero()[:, 0]
         return anchor, p_star[anchor], n_star[anchor]
 
+    def _select_all_positives(
+        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One triplet per (anchor, positive) pair: the window of step 2 around each d(a, p), not only d(a, p*)."""
+        valid = valid_anchors(pos, neg)
+        pairs = (pos & valid[:, None]).nonzero()  # (K, 2): anchor, positive; anchor-major
+        a, p = pairs[:, 0], pairs[:, 1]
+        d_ap = dist[a, p]
+        row, nmask = dist[a], neg[a]  # (K, B)
+        lower = d_ap - self.difficulty * margin
+        window = nmask & (row > lower[:, None]) & (row < (d_ap + margin)[:, None])
+        n_star = torch.where(window, row, math.inf).argmin(1)
+        has = window.any(1)
+        if self.fallback == "hardest":
+            n_star = torch.where(has, n_star, torch.where(nmask, row, math.inf).argmin(1))
+            has = torch.ones_like(has)
+        return a[has], p[has], n_star[has]
+
     def extra_metrics(self) -> dict[str, float]:
         return {"difficulty": self.difficulty}
 
     def __repr__(self) -> str:
         return (
             f"SemiHardMiner(fallback={self.fallback!r}, schedule={self.schedule!r}, "
-            f"difficulty_start={self.difficulty_start}, difficulty_end={self.difficulty_end}, warmup={self.warmup})"
+            f"difficulty_start={self.difficulty_start}, difficulty_end={self.difficulty_end}, warmup={self.warmup}, "
+            f"positives={self.positives!r})"
         )
