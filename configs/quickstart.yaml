@@ -13,7 +13,7 @@ evaluate_args:
 trainer:
   accelerator: cpu
   devices: 1
-  max_steps: 1000
+  max_steps: 800
   val_check_interval: 200         # validate every 200 steps (the sampler's epochs are long)
   check_val_every_n_epoch: null
   log_every_n_steps: 10
@@ -38,11 +38,11 @@ trainer:
         save_top_k: 0
         save_last: true
 model:
-  backbone: {name: small_cnn}
+  backbone: {name: small_cnn, reduction: 4, width: 24}   # 16 x 16 maps: finer detail than 8 x 8 (README)
   embedding_dim: 32
-  conv_channels: [64, 64, 32, 32]   # lighter than the paper's head (CPU); configs/paper.yaml keeps Fig. 5's sizes
+  conv_channels: [32, 32, 32, 32]   # lighter than the paper's head (CPU); configs/paper.yaml keeps Fig. 5's sizes
   fc_dim: 512
-  miner: {name: semi_hard}
+  miner: {name: semi_hard, positives: all}   # a triplet per (anchor, positive): learns faster early (README)
   margin: 0.8                       # Table 2's range [0.1 .. 0.8]; 0.8 > 0.2 here (README, "Training")
   eps_seconds: 0.5                  # Table 2's 0.5 s; 1 s and 3 s learn slower at this budget
   lr: 1.0e-3
