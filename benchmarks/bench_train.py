@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import torch
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -119,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cameras", type=int, default=3)
     p.add_argument("--steps", type=int, default=3, help="timed steps (median reported)")
     p.add_argument("--warmup", type=int, default=1)
-    p.add_argument("--miner", default="semi_hard")
+    p.add_argument("--miner", default="semi_hard", type=yaml.safe_load,
+                   help="a MINERS name or a YAML spec: '{name: semi_hard, positives: all}' (the quickstart's)")
     p.add_argument("--eps", type=float, default=3.0, help="seconds")
     p.add_argument("--freeze", action="store_true", help="freeze the backbone (default: fine-tune it)")
     p.add_argument("--device", default="cpu")
