@@ -36,27 +36,12 @@ def ref_nearest(d: list[list[float]], a: int, cands: list[int]) -> int:
     return min(cands, key=lambda j: (d[a][j], j))
 
 
-def ref_semi_hard(d, pos, neg, margin, difficulty=0.0, fallback="skip"):
+def ref_semi_hard(d, pos, neg, margin, difficulty=0.0, fallback="skip", positives="hardest"):
     out = []
     for a in range(len(d)):
         if not pos[a] or not neg[a]:
             continue
-        p = ref_hardest_pos(d, a, pos[a])
-        dap = d[a][p]
-        window = [n for n in neg[a] if dap - difficulty * margin < d[a][n] < dap + margin]
-        if window:
-            out.append((a, p, ref_nearest(d, a, window)))
-        elif fallback == "hardest":
-            out.append((a, p, ref_nearest(d, a, neg[a])))
-    return out
-
-
-def ref_semi_hard_all_positives(d, pos, neg, margin, difficulty=0.0, fallback="skip"):
-    out = []
-    for a in range(len(d)):
-        if not neg[a]:
-            continue
-        for p in sorted(pos[a]):
+        for p in (sorted(pos[a]) if positives == "all" else [ref_hardest_pos(d, a, pos[a])]):
             dap = d[a][p]
             window = [n for n in neg[a] if dap - difficulty * margin < d[a][n] < dap + margin]
             if window:
@@ -141,7 +126,7 @@ def test_semi_hard_all_positives_matches_brute_force(seed: int) -> None:
         miner = SemiHardMiner(positives="all", fallback=fallback, difficulty_end=difficulty, warmup=0.0)
         miner.set_progress(1.0)
         got = miner.mine(emb, demo, time, eps=1.0, margin=2.0)
-        assert as_list(got) == ref_semi_hard_all_positives(d, pos, neg, 2.0, difficulty, fallback)
+        assert as_list(got) == ref_semi_hard(d, pos, neg, 2.0, difficulty, fallback, positives="all")
         # the metrics do not depend on which triplets are mined
         assert got.metrics["frac_pos_closer"].item() == pytest.approx(ref_metrics(d, pos, neg, 2.0)["frac_pos_closer"])
 

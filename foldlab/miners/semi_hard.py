@@ -91,37 +91,23 @@ class SemiHardMiner(Miner):
     def select(
         self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        if self.positives == "all":
-            return self._select_all_positives(dist, pos, neg, margin=margin)
         valid = valid_anchors(pos, neg)
-        p_star, d_ap = hardest_positive(dist, pos)
-        lower = d_ap - self.difficulty * margin
-        window = neg & (dist > lower[:, None]) & (dist < (d_ap + margin)[:, None])
-        n_star = torch.where(window, dist, math.inf).argmin(1)
-        has = window.any(1) & valid
-        if self.fallback == "hardest":
-            n_star = torch.where(has, n_star, hardest_negative(dist, neg))
-            has = valid
-        anchor = has.nonzero()[:, 0]
-        return anchor, p_star[anchor], n_star[anchor]
-
-    def _select_all_positives(
-        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One triplet per (anchor, positive) pair: the window of step 2 around each d(a, p), not only d(a, p*)."""
-        valid = valid_anchors(pos, neg)
-        pairs = (pos & valid[:, None]).nonzero()  # (K, 2): anchor, positive; anchor-major
-        a, p = pairs[:, 0], pairs[:, 1]
-        d_ap = dist[a, p]
-        row, nmask = dist[a], neg[a]  # (K, B)
+        if self.positives == "all":  # every (anchor, positive) pair, anchor-major
+            pairs = (pos & valid[:, None]).nonzero()
+            anchor, positive = pairs[:, 0], pairs[:, 1]
+        else:  # Algorithm 1: each valid anchor with its hardest positive p*
+            anchor = valid.nonzero()[:, 0]
+            positive = hardest_positive(dist, pos)[0][anchor]
+        d_ap = dist[anchor, positive]
+        row, nmask = dist[anchor], neg[anchor]  # (K, B): each pair's distances to its anchor's negatives
         lower = d_ap - self.difficulty * margin
         window = nmask & (row > lower[:, None]) & (row < (d_ap + margin)[:, None])
-        n_star = torch.where(window, row, math.inf).argmin(1)
+        negative = torch.where(window, row, math.inf).argmin(1)
         has = window.any(1)
         if self.fallback == "hardest":
-            n_star = torch.where(has, n_star, torch.where(nmask, row, math.inf).argmin(1))
+            negative = torch.where(has, negative, hardest_negative(row, nmask))
             has = torch.ones_like(has)
-        return a[has], p[has], n_star[has]
+        return anchor[has], positive[has], negative[has]
 
     def extra_metrics(self) -> dict[str, float]:
         return {"difficulty": self.difficulty}
