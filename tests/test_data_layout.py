@@ -12,7 +12,15 @@ import numpy as np
 import pytest
 from conftest import CAMERA_COLOURS, frame_level, tiny_frame, write_tiny_dataset, write_video
 
-from foldlab.data import DatasetError, DatasetWarning, count_frames, load_dataset, read_frames, write_experts
+from foldlab.data import (
+    DatasetError,
+    DatasetWarning,
+    count_frames,
+    load_dataset,
+    read_demo_folder,
+    read_frames,
+    write_experts,
+)
 from foldlab.data.folding import NO_PHASE, phases_from_changes
 
 
@@ -158,6 +166,40 @@ def test_loading_never_writes_into_the_dataset(tiny_dataset: Path) -> None:
     index = load_dataset(tiny_dataset)
     FrameCache(index, 16).prepare(progress=False)
     assert snapshot(tiny_dataset) == before
+
+
+def test_read_demo_folder_reads_one_demo_as_load_dataset_does(tiny_dataset: Path) -> None:
+    demo = read_demo_folder(tiny_dataset / "demo_002")
+    ref = load_dataset(tiny_dataset).demos["demo_002"]
+    assert demo.id == "demo_002" and demo.cameras == ref.cameras and demo.num_frames == ref.num_frames
+    assert demo.fps == 10.0 and demo.meta == ref.meta and demo.phase == ref.phase
+    np.testing.assert_array_equal(demo.progress, ref.progress)
+
+
+def test_read_demo_folder_trims_small_gaps_and_refuses_large_ones(data: Path) -> None:
+    write_video(data / "demo_001" / "cam2.mp4", [tiny_frame(t, 2, 32, 1) for t in range(21)])
+    with pytest.warns(DatasetWarning, match="trimmed to 20"):
+        assert read_demo_folder(data / "demo_001").num_frames == 20
+    write_video(data / "demo_001" / "cam2.mp4", [tiny_frame(t, 2, 32, 1) for t in range(25)])
+    with pytest.raises(DatasetError, match="demo_001") as e:
+        read_demo_folder(data / "demo_001")
+    assert "cam2=25" in str(e.value) and "cam0=20" in str(e.value)
+
+
+def test_read_demo_folder_fps_order_and_missing_rate(tmp_path: Path) -> None:
+    root = write_tiny_dataset(tmp_path / "v", n_demos=1, num_frames=5, fps=15, meta=False, progress=False)
+    assert read_demo_folder(root / "demo_000", fps=99).fps == 15.0  # container before the argument
+    root = write_tiny_dataset(tmp_path / "f", n_demos=1, num_frames=5, ext="png", meta=False, progress=False)
+    assert read_demo_folder(root / "demo_000", fps=4).fps == 4.0
+    with pytest.raises(DatasetError, match=r"demo_000.*frame rate unknown"):
+        read_demo_folder(root / "demo_000")
+    (root / "demo_000" / "meta.json").write_text('{"fps": 12}')
+    assert read_demo_folder(root / "demo_000", fps=4).fps == 12.0  # meta.json first
+    with pytest.raises(DatasetError, match="does not exist"):
+        read_demo_folder(tmp_path / "nowhere")
+    (tmp_path / "bare").mkdir()
+    with pytest.raises(DatasetError, match=r"bare.*without cameras"):
+        read_demo_folder(tmp_path / "bare")
 
 
 # ------------------------------------------------------------------------------------------ bad inputs

@@ -11,15 +11,21 @@ from typing import TYPE_CHECKING, Any
 
 from foldlab.data.cache import FrameCache, default_cache_dir
 from foldlab.data.layout import (
+    FRAME_EXTENSIONS,
+    VIDEO_EXTENSIONS,
     DatasetError,
     DatasetWarning,
     Demo,
     DemoIndex,
     count_frames,
+    frame_files,
     iter_frames,
     load_dataset,
+    read_demo_folder,
     read_demo_frames,
     read_frames,
+    read_id_list,
+    read_progress,
     write_experts,
     write_splits,
 )
@@ -28,6 +34,8 @@ if TYPE_CHECKING:
     from foldlab.data.datamodule import FoldDataModule
 
 __all__ = [
+    "FRAME_EXTENSIONS",
+    "VIDEO_EXTENSIONS",
     "DatasetError",
     "DatasetWarning",
     "Demo",
@@ -36,10 +44,14 @@ __all__ = [
     "FrameCache",
     "count_frames",
     "default_cache_dir",
+    "frame_files",
     "iter_frames",
     "load_dataset",
+    "read_demo_folder",
     "read_demo_frames",
     "read_frames",
+    "read_id_list",
+    "read_progress",
     "write_experts",
     "write_splits",
 ]

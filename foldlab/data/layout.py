@@ -43,6 +43,7 @@ __all__ = [
     "frame_files",
     "iter_frames",
     "load_dataset",
+    "read_demo_folder",
     "read_demo_frames",
     "read_frames",
     "write_experts",
@@ -458,6 +459,26 @@ def _read_demo(demo_dir: Path, cams: dict[str, Path], cameras: list[str], fps: f
         progress=progress,
         phase=phase,
     )
+
+
+def read_demo_folder(path: str | Path, *, fps: float | None = None) -> Demo:
+    """Read one demo folder in the DATA.md layout (``<camera>.mp4`` or ``<camera>/`` frames, optional
+    ``progress.csv`` and ``meta.json``) into a :class:`Demo`, cameras sorted by name.
+
+    Cameras that differ by up to ``MAX_TRIM`` frames are trimmed to the shortest with a
+    :class:`DatasetWarning`; a larger difference is a :class:`DatasetError` naming the demo and the counts.
+    fps comes from ``meta.json``, else the video container, else ``fps``, else a :class:`DatasetError`.
+    """
+    demo_dir = Path(path).expanduser()
+    if not demo_dir.is_dir():
+        raise DatasetError(f"{demo_dir}: demo folder does not exist")
+    cams = _find_cameras(demo_dir)
+    if not cams:
+        raise DatasetError(
+            f"{demo_dir}: a demo folder without cameras; expected <camera>.mp4 (or .avi/.mov/.mkv) or "
+            "<camera>/000000.png frames, see DATA.md"
+        )
+    return _read_demo(demo_dir, cams, sorted(cams), fps)
 
 
 # --------------------------------------------------------------------------------------------- dataset
