@@ -29,7 +29,6 @@ accepted as a single-camera demo (and an (M, d) array as a single-camera expert)
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -37,6 +36,7 @@ from typing import Any, Literal
 import numpy as np
 
 from foldlab.aligners.base import Aligner, OnlineAligner, PrefixOnlineAligner
+from foldlab.coordinates import COORDINATES, expert_coordinates
 from foldlab.errors import FoldlabError
 from foldlab.fusion.cameras import CameraFusion, build_camera_fusion
 from foldlab.fusion.experts import ExpertFusion, Fused
@@ -44,7 +44,6 @@ from foldlab.registry import ALIGNERS, FUSIONS
 
 __all__ = ["COORDINATES", "ProgressDetails", "ProgressEstimator", "ProgressStream"]
 
-COORDINATES = ("time", "arc_length", "consensus")
 Mode = Literal["path", "causal"]
 
 
@@ -188,17 +187,7 @@ class ProgressEstimator:
                     )
                 out.append(lab)
             return [out for _ in range(self.n_channels)]
-        if coordinate == "time":
-            times = [np.arange(m, dtype=np.float64) / (m - 1) for m in lengths]
-            return [times for _ in range(self.n_channels)]
-        if coordinate == "arc_length":
-            return [[_arc_length(y, i) for i, y in enumerate(chan)] for chan in self.channels]
-        if coordinate == "consensus":
-            return [_consensus(chan) for chan in self.channels]
-        raise FoldlabError(
-            f"coordinate: {coordinate!r} is not supported; choose one of {', '.join(COORDINATES)} "
-            f"or pass one (M_e,) array of labels per expert"
-        )
+        return [expert_coordinates(coordinate, chan) for chan in self.channels]
 
     def _lookup(self, index: np.ndarray) -> np.ndarray:
         """Candidates' coordinates at (fractional) expert indices (C, T), linearly interpolated."""
@@ -316,34 +305,3 @@ def _online(aligner: Any, experts: list[np.ndarray]) -> OnlineAligner:
     if callable(getattr(aligner, "online", None)):
         return aligner.online(experts)
     return PrefixOnlineAligner(aligner, experts)
-
-
-def _arc_length(y: np.ndarray, i: int) -> np.ndarray:
-    steps = np.linalg.norm(np.diff(y, axis=0), axis=1)
-    total = steps.sum()
-    if not total > 0:
-        warnings.warn(
-            f"coordinate='arc_length': expert {i}'s embedding never moves; its time fraction is used instead",
-            RuntimeWarning,
-            stacklevel=4,
-        )
-        return np.arange(len(y), dtype=np.float64) / (len(y) - 1)
-    return np.concatenate([[0.0], np.cumsum(steps)]) / total
-
-
-def _consensus(experts: list[np.ndarray]) -> list[np.ndarray]:
-    """Each expert frame's mean time fraction over the experts (itself included), via canonical DTW."""
-    from foldlab.aligners.dtw import DTW
-
-    times = [np.arange(len(y), dtype=np.float64) / (len(y) - 1) for y in experts]
-    if len(experts) == 1:
-        return times
-    grid = DTW(step_pattern="symmetric2").align_many(experts, experts)
-    out = []
-    for e, y in enumerate(experts):
-        acc = np.zeros(len(y))
-        for f, other in enumerate(experts):
-            acc += grid[e][f].expert_index(len(y)) / (len(other) - 1)
-        c = np.maximum.accumulate(acc / len(experts))
-        out.append((c - c[0]) / (c[-1] - c[0]) if c[-1] > c[0] else times[e])
-    return out
