@@ -17,6 +17,7 @@ from foldlab.data import (
     DatasetWarning,
     count_frames,
     load_dataset,
+    read_camera_files,
     read_demo_folder,
     read_frames,
     write_experts,
@@ -90,7 +91,8 @@ def test_read_frames_video_rgb_resize_and_indices(tiny_dataset: Path) -> None:
 
 def test_count_frames_does_not_trust_a_lying_header(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
-    full = write_video(tmp_path / "full.avi", [rng.integers(0, 255, (32, 32, 3), np.uint8) for _ in range(20)])
+    noise = [rng.integers(0, 255, (32, 32, 3), np.uint8) for _ in range(20)]
+    full = write_video(tmp_path / "full.avi", noise)
     data = full.read_bytes()
     cut = tmp_path / "cut.avi"
     cut.write_bytes(data[: int(len(data) * 0.6)])  # the header still claims 20 frames
@@ -128,7 +130,8 @@ def test_larger_frame_difference_is_an_error_naming_demo_and_counts(data: Path) 
 
 
 def test_splits_and_experts_files_are_used(data: Path) -> None:
-    splits = {"train": ["demo_000", "demo_001", "demo_002"], "val": ["demo_003"], "test": ["demo_004", "demo_005"]}
+    splits = {"train": ["demo_000", "demo_001", "demo_002"], "val": ["demo_003"],
+              "test": ["demo_004", "demo_005"]}
     (data / "splits.json").write_text(json.dumps(splits))
     (data / "experts.txt").write_text("# chosen by hand\ndemo_002  # clean run\n\ndemo_000\n")
     index = load_dataset(data)
@@ -200,6 +203,24 @@ def test_read_demo_folder_fps_order_and_missing_rate(tmp_path: Path) -> None:
     (tmp_path / "bare").mkdir()
     with pytest.raises(DatasetError, match=r"bare.*without cameras"):
         read_demo_folder(tmp_path / "bare")
+
+
+def test_read_camera_files_applies_the_same_rules(data: Path, tmp_path: Path) -> None:
+    d = data / "demo_003"
+    write_video(d / "cam2.mp4", [tiny_frame(t, 2, 32, 3) for t in range(22)], fps=15)
+    with pytest.warns(DatasetWarning) as caught:
+        demo = read_camera_files({"top": d / "cam2.mp4", "side": d / "cam0.mp4"}, fps=99)
+    messages = " | ".join(str(w.message) for w in caught)
+    assert "trimmed to 20" in messages and "different frame rates" in messages
+    assert list(demo.cameras) == ["top", "side"] and demo.num_frames == 20 and demo.id == "cam2"
+    assert demo.fps == 10.0 and demo.progress is None  # the lowest container rate, before the argument
+    root = write_tiny_dataset(tmp_path / "f", n_demos=1, num_frames=5, ext="png", meta=False, progress=False)
+    with pytest.raises(DatasetError, match=r"cam0.*frame rate unknown"):
+        read_camera_files({"a": root / "demo_000" / "cam0"})
+    assert read_camera_files({"a": root / "demo_000" / "cam0"}, name="x", fps=4).fps == 4.0
+    write_video(d / "cam1.mp4", [tiny_frame(t, 1) for t in range(9)])
+    with pytest.raises(DatasetError, match=r"cam1=9"):
+        read_camera_files({"cam0": d / "cam0.mp4", "cam1": d / "cam1.mp4"})
 
 
 # ------------------------------------------------------------------------------------------ bad inputs
@@ -304,7 +325,8 @@ def test_bad_split_fractions(tiny_dataset: Path) -> None:
 
 def write_folding(root: Path, n_demos: int = 3, num_frames: int = 16) -> Path:
     """A small hand-made copy of the public folding dataset's layout."""
-    changes = {"0": "grasp", "3": "flatten", "12": "fold_middle", "7": "fold_left"}  # unsorted, "12" < "3" as text
+    # unsorted, and "12" < "3" as text
+    changes = {"0": "grasp", "3": "flatten", "12": "fold_middle", "7": "fold_left"}
     for k in range(n_demos):
         d = root / f"{k:05d}"
         for v, view in enumerate(("left", "middle", "right")):

@@ -241,7 +241,7 @@ def test_layout_files_are_valid(tiny_root: Path) -> None:
 
 
 def test_dataset_reader_accepts_it(tiny_root: Path) -> None:
-    from foldlab.data.layout import load_dataset
+    from foldlab.data import load_dataset
 
     index = load_dataset(tiny_root)
     assert index.cameras == list(CAMERAS)

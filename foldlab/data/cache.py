@@ -7,8 +7,9 @@ a handful of memory reads.
 - **Where**: ``cache_dir``, else ``$FOLDLAB_CACHE``, else ``~/.cache/foldlab``; never inside the dataset.
 - **Key**: a hash of every source file's (resolved path, size, mtime_ns), the frame count and the resolution,
   so a changed video, frame or resolution gives a new file (the outdated one is removed).
-- **Atomic**: an array is written to ``<name>.tmp-<pid>.npy`` and renamed with ``os.replace`` once complete;
-  a build killed half way leaves only a temp file, which is never read and is removed by the next build.
+- **Atomic**: an array is written to ``<name>.tmp-<pid>.npy``, fsynced and renamed with ``os.replace`` once
+  complete; a build killed half way leaves only a temp file, which is never read and is removed by the next
+  build. (This is the one write in foldlab that does not go through :mod:`foldlab.atomic`, see ``_build``.)
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from foldlab.data.layout import DatasetError, DemoIndex, frame_files, iter_frames
+from foldlab.data.demo import DatasetError, Demo, DemoIndex
+from foldlab.data.frames import frame_files, iter_frames
 from foldlab.errors import FoldlabError
 
 __all__ = ["FrameCache", "default_cache_dir"]
@@ -71,7 +73,9 @@ class FrameCache:
         root = index.root.resolve()
         cdir = self.cache_dir.resolve()
         if cdir == root or root in cdir.parents:
-            raise DatasetError(f"cache_dir={self.cache_dir}: inside the dataset folder {index.root}; choose another")
+            raise DatasetError(
+                f"cache_dir={self.cache_dir}: inside the dataset folder {index.root}; choose another"
+            )
         self.folder = self.cache_dir / "frames" / hashlib.sha1(str(root).encode()).hexdigest()[:12]
         self._keys: dict[str, str] = {}
         self._open: OrderedDict[str, np.ndarray] = OrderedDict()
@@ -103,7 +107,7 @@ class FrameCache:
     def _prefix(self, demo_id: str) -> str:
         return f"{_safe(demo_id)}-s{self.size}-"
 
-    def _demo(self, demo_id: str):
+    def _demo(self, demo_id: str) -> Demo:
         try:
             return self.index.demos[demo_id]
         except KeyError:
@@ -159,10 +163,12 @@ class FrameCache:
     # ------------------------------------------------------------------ building
 
     def prepare(self, demo_ids: Iterable[str] | None = None, progress: bool = True) -> int:
-        """Build the arrays of ``demo_ids`` (default: all demos) that are missing; returns how many were built."""
+        """Build the missing arrays of ``demo_ids`` (default: all demos); returns how many were built."""
         ids = list(self.index.demos) if demo_ids is None else list(demo_ids)
         todo = [d for d in ids if not self.is_built(d)]
-        for d in tqdm(todo, desc=f"caching frames at {self.size}px", unit="demo", disable=not progress or not todo):
+        quiet = not progress or not todo
+        bar = tqdm(todo, desc=f"caching frames at {self.size}px", unit="demo", disable=quiet)
+        for d in bar:
             self._build(d, bar=False)
         return len(todo)
 
@@ -171,6 +177,10 @@ class FrameCache:
         final = self.path(demo_id)
         self.folder.mkdir(parents=True, exist_ok=True)
         self._remove_stale_temps(demo_id)
+        # Not foldlab.atomic: np.lib.format.open_memmap needs a file name (atomic_open gives a handle),
+        # and the temp must carry this process's pid so that a later build can tell a killed build's temp
+        # (removed) from a concurrent live one (kept); atomic_write_with's random temp names cannot. The
+        # fsync before the rename keeps a crash from leaving a complete-looking array of zeros behind.
         tmp = final.with_name(f"{final.stem}.tmp-{os.getpid()}.npy")
         shape = self._shape(demo_id)
         try:
@@ -178,7 +188,8 @@ class FrameCache:
             with tqdm(total=shape[0] * shape[1], desc=f"caching {demo_id}", unit="frame", leave=False,
                       disable=not bar) as pbar:
                 for v, cam in enumerate(self.index.cameras):
-                    for t, frame in enumerate(iter_frames(demo.cameras[cam], self.size, num_frames=demo.num_frames)):
+                    frames = iter_frames(demo.cameras[cam], self.size, num_frames=demo.num_frames)
+                    for t, frame in enumerate(frames):
                         out[v, t] = frame
                         pbar.update(1)
             out.flush()

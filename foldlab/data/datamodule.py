@@ -13,15 +13,10 @@ from torch.utils.data import DataLoader
 
 from foldlab.data.augment import Augment
 from foldlab.data.cache import FrameCache
-from foldlab.data.layout import (
-    DatasetError,
-    DatasetWarning,
-    DemoIndex,
-    load_dataset,
-    write_experts,
-    write_splits,
-)
+from foldlab.data.dataset import load_dataset
+from foldlab.data.demo import DatasetError, DatasetWarning, DemoIndex
 from foldlab.data.sampler import MultiViewBatchSampler, TimeContrastiveDataset, make_loader
+from foldlab.data.splits import write_experts, write_splits
 from foldlab.errors import FoldlabError
 
 __all__ = ["FoldDataModule"]

@@ -2,7 +2,7 @@
 
 ::
 
-    <root>/<id>/annotations.json          nb_frames, nb_folds {frame: count}, subtask_changes {frame: label}, ...
+    <root>/<id>/annotations.json          nb_frames, nb_folds {frame: count}, subtask_changes {frame: label}
     <root>/<id>/<view>/rgb/0000.png ...   the frames foldlab reads (camera = view)
     <root>/<id>/<view>/depth/, pose.json  ignored
 
@@ -18,16 +18,10 @@ import bisect
 import warnings
 from pathlib import Path
 
-from foldlab.data.layout import (
-    MAX_TRIM,
-    DatasetError,
-    DatasetWarning,
-    Demo,
-    _common_cameras,
-    _common_length,
-    count_frames,
-    read_json_object,
-)
+from foldlab.data.cameras import MAX_TRIM, common_cameras, common_length
+from foldlab.data.demo import DatasetError, DatasetWarning, Demo
+from foldlab.data.format import read_json_object
+from foldlab.data.frames import count_frames
 
 __all__ = ["NO_PHASE", "is_folding_layout", "phases_from_changes", "read_folding_demos"]
 
@@ -36,7 +30,8 @@ ANNOTATIONS = "annotations.json"
 
 
 def is_folding_layout(root: Path) -> bool:
-    """True when the first demo folders of ``root`` look like the folding dataset (annotations.json + <view>/rgb/)."""
+    """True when the first demo folders of ``root`` look like the folding dataset (annotations.json and
+    <view>/rgb/)."""
     checked = 0
     for d in sorted(Path(root).iterdir()):
         if not d.is_dir() or d.name.startswith((".", "_")):
@@ -79,7 +74,8 @@ def read_folding_demos(root: Path, *, fps: float | None) -> dict[str, Demo]:
     root = Path(root)
     if fps is None:
         raise DatasetError(
-            f"{root}: the folding dataset states no frame rate; set fps in the config (the paper's is about 10)"
+            f"{root}: the folding dataset states no frame rate; set fps in the config "
+            "(the paper's is about 10)"
         )
     if not fps > 0:
         raise DatasetError(f"fps={fps!r}: must be a positive number")
@@ -92,39 +88,42 @@ def read_folding_demos(root: Path, *, fps: float | None) -> dict[str, Demo]:
         found[d.name] = {v.name: v / "rgb" for v in sorted(d.iterdir()) if (v / "rgb").is_dir()}
     if not found:
         raise DatasetError(f"{root}: no demos found (expected <id>/annotations.json and <id>/<view>/rgb/)")
-    cameras = _common_cameras(root, found)
-    demos = {}
-    for demo_id, cams in found.items():
-        d = root / demo_id
-        ann = _read_annotations(d / ANNOTATIONS)
-        counts = {}
-        for c in cameras:
-            n = count_frames(cams[c])
-            if n == 0:
-                raise DatasetError(f"{cams[c]}: empty camera (no frames such as 0000.png)")
-            counts[c] = n
-        num_frames = _common_length(d, counts)
-        nb = ann.get("nb_frames")
-        if nb is not None and nb != num_frames:
-            if abs(nb - num_frames) > MAX_TRIM or nb > max(counts.values()):
-                raise DatasetError(
-                    f"{d / ANNOTATIONS}: nb_frames={nb} but the rgb folders hold "
-                    + ", ".join(f"{c}={n}" for c, n in counts.items())
-                )
-            warnings.warn(f"{d / ANNOTATIONS}: nb_frames={nb}, frames on disk {num_frames}; using the smaller",
-                          DatasetWarning, stacklevel=2)
-            num_frames = min(nb, num_frames)
-        phase = None
-        if "subtask_changes" in ann:
-            phase = phases_from_changes(ann["subtask_changes"], num_frames, d / ANNOTATIONS)
-        demos[demo_id] = Demo(
-            id=demo_id,
-            path=d,
-            cameras={c: cams[c] for c in cameras},
-            num_frames=num_frames,
-            fps=float(fps),
-            meta=ann,
-            progress=None,
-            phase=phase,
+    cameras = common_cameras(root, found)
+    return {demo_id: _read_demo(root / demo_id, cams, cameras, float(fps)) for demo_id, cams in found.items()}
+
+
+def _read_demo(d: Path, cams: dict[str, Path], cameras: list[str], fps: float) -> Demo:
+    ann = _read_annotations(d / ANNOTATIONS)
+    counts = {}
+    for c in cameras:
+        n = count_frames(cams[c])
+        if n == 0:
+            raise DatasetError(f"{cams[c]}: empty camera (no frames such as 0000.png)")
+        counts[c] = n
+    num_frames = common_length(d, counts)
+    nb = ann.get("nb_frames")
+    if nb is not None and nb != num_frames:
+        if abs(nb - num_frames) > MAX_TRIM or nb > max(counts.values()):
+            raise DatasetError(
+                f"{d / ANNOTATIONS}: nb_frames={nb} but the rgb folders hold "
+                + ", ".join(f"{c}={n}" for c, n in counts.items())
+            )
+        warnings.warn(
+            f"{d / ANNOTATIONS}: nb_frames={nb}, frames on disk {num_frames}; using the smaller",
+            DatasetWarning,
+            stacklevel=3,
         )
-    return demos
+        num_frames = min(nb, num_frames)
+    phase = None
+    if "subtask_changes" in ann:
+        phase = phases_from_changes(ann["subtask_changes"], num_frames, d / ANNOTATIONS)
+    return Demo(
+        id=d.name,
+        path=d,
+        cameras={c: cams[c] for c in cameras},
+        num_frames=num_frames,
+        fps=fps,
+        meta=ann,
+        progress=None,
+        phase=phase,
+    )

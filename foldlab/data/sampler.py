@@ -39,7 +39,7 @@ from torch.utils.data.distributed import DistributedSampler
 
 from foldlab.data.augment import Augment
 from foldlab.data.cache import FrameCache
-from foldlab.data.layout import DemoIndex
+from foldlab.data.demo import DemoIndex
 from foldlab.errors import FoldlabError
 
 __all__ = ["BatchSpec", "MultiViewBatchSampler", "TimeContrastiveDataset", "make_loader"]

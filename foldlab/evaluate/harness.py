@@ -159,7 +159,7 @@ def load_index_for(embedder: Any, data: str | Path | None = None, experts_file: 
 def _read_experts(path: Path, index: Any) -> list[str]:
     if not path.is_file():
         raise EvaluationError(f"{path}: experts file not found")
-    from foldlab.data.layout import read_id_list
+    from foldlab.data import read_id_list
 
     ids = read_id_list(path)
     unknown = [i for i in ids if i not in index.demos]

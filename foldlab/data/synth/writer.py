@@ -30,6 +30,18 @@ from typing import Any
 import cv2
 import numpy as np
 
+from foldlab.data.format import (
+    EXPERTS_FILE,
+    META_FILE,
+    PROGRESS_FILE,
+    SPLITS,
+    SPLITS_FILE,
+    format_id_list,
+    format_meta,
+    format_progress_csv,
+    format_splits,
+    video_file_name,
+)
 from foldlab.data.synth.render import CAMERAS, Scene, make_scene, render_cameras, render_world
 from foldlab.data.synth.scenarios import SCENARIOS, STEP_WEIGHTS, Script, build_script
 from foldlab.errors import FoldlabError
@@ -124,7 +136,7 @@ def render_demo(
     fourcc = cv2.VideoWriter_fourcc(*"mp4v")
     writers = []
     for cam in CAMERAS:
-        path = out_dir / f"{cam}.mp4"
+        path = out_dir / video_file_name(cam, ".mp4")
         vw = cv2.VideoWriter(str(path), fourcc, float(FPS), (size, size))
         if not vw.isOpened():
             raise SynthError(
@@ -139,9 +151,8 @@ def render_demo(
     finally:
         for vw in writers:
             vw.release()
-    rows = ["frame,progress,phase"]
-    rows += [f"{t},{_round(s.progress):.6f},{s.phase}" for t, s in enumerate(script.frames)]
-    (out_dir / "progress.csv").write_text("\n".join(rows) + "\n")
+    progress = [_round(s.progress) for s in script.frames]
+    (out_dir / PROGRESS_FILE).write_text(format_progress_csv(progress, [s.phase for s in script.frames]))
     phases: list[dict[str, Any]] = []
     for t, s in enumerate(script.frames):
         if phases and phases[-1]["phase"] == s.phase:
@@ -167,7 +178,7 @@ def render_demo(
         **scene.info,
         "generator": f"foldlab.data.synth/{GENERATOR_VERSION}",
     }
-    (out_dir / "meta.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    (out_dir / META_FILE).write_text(format_meta(meta))
     return len(script.frames)
 
 
@@ -304,13 +315,11 @@ def generate(
                     ex.shutdown(wait=True, cancel_futures=True)
                     raise
         bar.close()
-        splits = {s: [j.demo_id for j in jobs if j.split == s] for s in ("train", "val", "test")}
-        (partial / "splits.json").write_text(json.dumps(splits, indent=1) + "\n")
+        splits = {s: [j.demo_id for j in jobs if j.split == s] for s in SPLITS}
+        (partial / SPLITS_FILE).write_text(format_splits(splits))
         experts = [j.demo_id for j in jobs if j.expert]
-        (partial / "experts.txt").write_text(
-            "# clean nominal training demos (no pauses, steady speed), written by foldlab synth\n"
-            + "".join(f"{e}\n" for e in experts)
-        )
+        comment = "clean nominal training demos (no pauses, steady speed), written by foldlab synth"
+        (partial / EXPERTS_FILE).write_text(format_id_list(experts, comment))
         info = {
             "generator": f"foldlab.data.synth/{GENERATOR_VERSION}",
             "preset": name,
