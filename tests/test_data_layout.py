@@ -320,6 +320,82 @@ def test_bad_split_fractions(tiny_dataset: Path) -> None:
         load_dataset(tiny_dataset, split_fractions=(0.8, 0.3, 0.1))
 
 
+def _break_progress_rows(d: Path) -> None:
+    path = d / "demo_001" / "progress.csv"
+    path.write_text("\n".join(path.read_text().splitlines()[:-4]) + "\n")
+
+
+def _break_progress_value(d: Path) -> None:
+    path = d / "demo_005" / "progress.csv"
+    lines = path.read_text().splitlines()
+    lines[6] = "5,-0.2,grasp"
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _empty_video(d: Path) -> None:
+    cv2.VideoWriter(str(d / "demo_002" / "cam0.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (32, 32)).release()
+
+
+BAD_INPUTS = {  # DATA.md's list: what breaks, and the file the one-line error must name
+    "unreadable video": (
+        lambda d: (d / "demo_003" / "cam1.mp4").write_bytes(b"junk" * 40), "demo_003/cam1.mp4"),
+    "empty video": (_empty_video, "demo_002/cam0.mp4"),
+    "missing camera": (lambda d: (d / "demo_004" / "cam2.mp4").unlink(), "demo_004"),
+    "progress length": (_break_progress_rows, "demo_001/progress.csv"),
+    "progress outside [0, 1]": (_break_progress_value, "demo_005/progress.csv"),
+    "unknown expert": (lambda d: (d / "experts.txt").write_text("demo_009\n"), "experts.txt"),
+    "split names unknown demo": (
+        lambda d: (d / "splits.json").write_text('{"train": ["demo_000", "nope"]}'), "splits.json"),
+    "demo in two splits": (
+        lambda d: (d / "splits.json").write_text('{"train": ["demo_000"], "test": ["demo_000"]}'),
+        "splits.json"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUTS))
+def test_bad_input_is_one_line_naming_the_file_and_the_dataset_is_untouched(data: Path, case: str) -> None:
+    breaks, names = BAD_INPUTS[case]
+    breaks(data)
+    before = snapshot(data)
+    with pytest.raises(DatasetError) as e:
+        load_dataset(data)
+    message = str(e.value)
+    assert "\n" not in message and names in message.replace("\\", "/"), message
+    if case == "progress outside [0, 1]":
+        assert "outside [0, 1]" in message
+    assert snapshot(data) == before
+
+
+def test_read_demo_folder_never_writes_into_the_folder(tiny_dataset: Path) -> None:
+    before = snapshot(tiny_dataset)
+    read_demo_folder(tiny_dataset / "demo_000")
+    assert snapshot(tiny_dataset) == before
+
+
+def test_format_round_trips(tmp_path: Path) -> None:
+    from foldlab.data.format import format_id_list, format_progress_csv, read_id_list, read_progress
+
+    (tmp_path / "progress.csv").write_text(format_progress_csv([0.0, 0.25, 1.0], ["a", "a", "b"]))
+    progress, phase = read_progress(tmp_path / "progress.csv", 3)
+    assert progress.tolist() == [0.0, 0.25, 1.0] and phase == ["a", "a", "b"]
+    (tmp_path / "p2.csv").write_text(format_progress_csv([0.5]))
+    assert read_progress(tmp_path / "p2.csv", 1)[1] is None
+    (tmp_path / "experts.txt").write_text(format_id_list(["x", "y"], comment="chosen"))
+    assert read_id_list(tmp_path / "experts.txt") == ["x", "y"]
+
+
+def test_layouts_table_dispatches_and_unknown_layout_lists_them(data: Path, monkeypatch) -> None:
+    from foldlab.data import LAYOUTS
+    from foldlab.data.dataset import Layout
+
+    with pytest.raises(DatasetError, match="accepted: 'auto', 'foldlab', 'folding'"):
+        load_dataset(data, layout="bogus")
+    read = LAYOUTS["foldlab"].read
+    mine = Layout(lambda root, fps=None: read(root, fps=fps), lambda root: (root / "demo_000").is_dir(), "t")
+    monkeypatch.setitem(LAYOUTS, "mine", mine)
+    assert load_dataset(data).layout == "mine"  # "auto": the first layout that detects the root
+
+
 # ------------------------------------------------------------------------------------------ folding layout
 
 
