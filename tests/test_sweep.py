@@ -1,12 +1,13 @@
-"""foldlab sweep: sweep files, the worker loop (claims, heartbeats, retries), results, and real training trials.
+"""foldlab sweep: sweep files, the worker loop (claims, heartbeats, retries), results, real training trials.
 
-The end-to-end tests run real ``python -m foldlab.sweep`` processes that train real TCNs (LightningCLI through
+The end-to-end tests run real ``foldlab sweep`` processes that train real TCNs (LightningCLI through
 ``foldlab.train.build_cli``) on the tiny mp4 dataset, one or two optimiser steps per trial.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import signal
@@ -22,8 +23,8 @@ import yaml
 from optuna.trial import TrialState
 
 from foldlab.sweep import SweepError, load_sweep, open_study, parse_space, parse_sweep, run_sweep
-from foldlab.sweep.objective import best_config, progress_value, trial_config
-from foldlab.sweep.space import apply_overrides, default_direction
+from foldlab.sweep.configs import apply_overrides, best_config, trial_config
+from foldlab.sweep.metric import default_direction, progress_value
 from foldlab.sweep.storage import beating, fail_stale_trials, open_storage, trial_id_of
 from foldlab.sweep.worker import _claim
 
@@ -56,13 +57,15 @@ def _spec(tmp_path: Path, space: dict, **extra) -> dict:
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", WANDB_MODE="offline", FOLDLAB_DISABLE_PLUGIN_AUTOLOAD="1")
+    env.update(
+        OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", WANDB_MODE="offline", FOLDLAB_DISABLE_PLUGIN_AUTOLOAD="1"
+    )
     return env
 
 
 def _worker(sweep_file: Path, cwd: Path, *args: str, log: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "foldlab.sweep", "--config", str(sweep_file), *args],
+        [sys.executable, "-m", "foldlab.cli", "sweep", "--config", str(sweep_file), *args],
         cwd=cwd,
         env=_env(),
         stdout=log.open("w"),
@@ -78,11 +81,19 @@ def _params_of(trials) -> list[tuple]:
 
 
 def test_space_kinds_and_samplers():
-    grid = parse_space({"model.lr": [1e-3, 1e-2], "batch_size": {"map": {16: {"data.demos_per_batch": 2}, 32: {"data.demos_per_batch": 4}}}})
+    grid = parse_space(
+        {
+            "model.lr": [1e-3, 1e-2],
+            "batch_size": {"map": {16: {"data.demos_per_batch": 2}, 32: {"data.demos_per_batch": 4}}},
+        }
+    )
     assert grid.is_grid and grid.size == 4
     assert isinstance(grid.sampler(0), optuna.samplers.GridSampler)
     assert grid.points()[1] == {"model.lr": 1e-3, "batch_size": 32}
-    assert grid.overrides({"model.lr": 0.01, "batch_size": 32}) == {"model.lr": 0.01, "data.demos_per_batch": 4}
+    assert grid.overrides({"model.lr": 0.01, "batch_size": 32}) == {
+        "model.lr": 0.01,
+        "data.demos_per_batch": 4,
+    }
 
     ranges = parse_space(
         {
@@ -115,7 +126,10 @@ def test_space_kinds_and_samplers():
         ({"model.lr": {"low": 1.0, "high": 0.5}}, "low (1.0) must be below high (0.5)"),
         ({"model.lr": {"low": 0.1, "hi": 0.5}}, "space.model.lr: expected {low, high}"),
         ({"model.lr": {"low": 0.1, "high": 0.5, "scale": "log"}}, "unknown keys ['scale']"),
-        ({"bs": {"map": {16: {"data.demos_per_batch": 2}}, "grid": [16, 32]}}, "values [32] are not keys of its map"),
+        (
+            {"bs": {"map": {16: {"data.demos_per_batch": 2}}, "grid": [16, 32]}},
+            "values [32] are not keys of its map",
+        ),
         ({"bs": {"map": {16: 2}}}, "space.bs.map.16: expected {dotted.key: value"),
         ({"model.lr": "0.1"}, "space.model.lr: expected a list (grid)"),
     ],
@@ -132,15 +146,26 @@ def test_bad_sweep_fields_are_refused(tmp_path):
     ok = {"space": {"model.lr": [0.1]}}
     cases = [
         ({**ok, "n_trial": 3}, "unknown keys (accepted: base, overrides"),
-        ({"space": {"model.lr": {"low": 0.1, "high": 1.0}}}, "n_trials: a space with ranges or choices needs n_trials"),
-        ({**ok, "objective": {"direction": "up"}}, "objective.direction: expected maximize or minimize, got 'up'"),
+        (
+            {"space": {"model.lr": {"low": 0.1, "high": 1.0}}},
+            "n_trials: a space with ranges or choices needs n_trials",
+        ),
+        (
+            {**ok, "objective": {"direction": "up"}},
+            "objective.direction: expected maximize or minimize, got 'up'",
+        ),
         ({**ok, "logger": "tensorboard"}, "logger: expected one of wandb, csv, none, base"),
-        ({**ok, "heartbeat": {"interval": 10, "grace": 5}}, "heartbeat.grace: must exceed heartbeat.interval (10)"),
+        (
+            {**ok, "heartbeat": {"interval": 10, "grace": 5}},
+            "heartbeat.grace: must exceed heartbeat.interval (10)",
+        ),
         ({**ok, "overrides": {"trainr.max_steps": 3}}, "'trainr.max_steps' does not start with a section"),
         ({**ok, "n_trials": 0}, "n_trials: expected an integer >= 1, got 0"),
         ({"overrides": {}}, "space: missing"),
-        ({**ok, "objective": {"metric": "progress/mae"}, "pruning": {"enabled": True}},
-         "pruning.enabled: pruning needs a metric the trainer logs at validation"),
+        (
+            {**ok, "objective": {"metric": "progress/mae"}, "pruning": {"enabled": True}},
+            "pruning.enabled: pruning needs a metric the trainer logs at validation",
+        ),
     ]
     for raw, message in cases:
         with pytest.raises(SweepError) as err:
@@ -159,14 +184,23 @@ def test_objective_direction_defaults_and_progress_metric_names():
     assert default_direction("progress/spearman") == "maximize"
     assert default_direction("val/frac_pos_closer") == "maximize"
     assert default_direction("val/semi_hard_triplets") == "maximize"
-    for metric, message in [("progress/spearmann", "unknown progress metric 'spearmann'; accepted: spearman"),
-                            ("progress/a/b/c", "expected progress/<metric> or progress/<scenario>/<metric>")]:
+    for metric, message in [
+        ("progress/spearmann", "unknown progress metric 'spearmann'; accepted: spearman"),
+        ("progress/a/b/c", "expected progress/<metric> or progress/<scenario>/<metric>"),
+    ]:
         with pytest.raises(SweepError, match=message):
             parse_sweep({"space": {"model.lr": [0.1]}, "objective": {"metric": metric}}, base_config={})
-    metrics = {"rows": {"nominal": {"method": {"mae": {"mean": 0.25}}}, "all": {"method": {"spearman": {"mean": 0.9}}}}}
+    metrics = {
+        "rows": {
+            "nominal": {"method": {"mae": {"mean": 0.25}}},
+            "all": {"method": {"spearman": {"mean": 0.9}}},
+        }
+    }
     assert progress_value(metrics, "progress/spearman") == 0.9
     assert progress_value(metrics, "progress/nominal/mae") == 0.25
-    with pytest.raises(SweepError, match="no row 'pauses' in the evaluation \\(rows: \\['all', 'nominal'\\]\\)"):
+    with pytest.raises(
+        SweepError, match="no row 'pauses' in the evaluation \\(rows: \\['all', 'nominal'\\]\\)"
+    ):
         progress_value(metrics, "progress/pauses/mae")
     with pytest.raises(SweepError, match="'kendall' is not a number in row 'all'"):
         progress_value(metrics, "progress/kendall")
@@ -174,10 +208,15 @@ def test_objective_direction_defaults_and_progress_metric_names():
 
 def test_dotted_overrides_reach_class_path_blocks_and_registry_specs():
     config = {
-        "model": {"class_path": "foldlab.models.tcn.TCNModule", "init_args": {"lr": 1e-3, "backbone": "small_cnn"}},
+        "model": {
+            "class_path": "foldlab.models.tcn.TCNModule",
+            "init_args": {"lr": 1e-3, "backbone": "small_cnn"},
+        },
         "trainer": {"max_steps": 10},
     }
-    out = apply_overrides(config, {"model.lr": 0.1, "model.backbone.pretrained": True, "trainer.max_steps": 2})
+    out = apply_overrides(
+        config, {"model.lr": 0.1, "model.backbone.pretrained": True, "trainer.max_steps": 2}
+    )
     assert out["model"]["init_args"]["lr"] == 0.1
     assert out["model"]["init_args"]["backbone"] == {"name": "small_cnn", "pretrained": True}
     assert out["trainer"]["max_steps"] == 2
@@ -192,7 +231,10 @@ def test_trial_config_layers_and_reroots_outputs(tmp_path):
         {
             "base": str(QUICKSTART),
             "overrides": {"trainer.max_steps": 5, "model.lr": 0.5},
-            "space": {"model.lr": [0.01, 0.02], "bs": {"map": {16: {"data.demos_per_batch": 2, "data.steps_per_demo": 8}}}},
+            "space": {
+                "model.lr": [0.01, 0.02],
+                "bs": {"map": {16: {"data.demos_per_batch": 2, "data.steps_per_demo": 8}}},
+            },
             "logger": "wandb",
         },
     )
@@ -211,7 +253,9 @@ def test_trial_config_layers_and_reroots_outputs(tmp_path):
     # The best config keeps the base's loggers and evaluation, rooted at <output_dir>/best.
     best = best_config(spec, {"model.lr": 0.02, "bs": 16}, tmp_path / "out" / "best")
     assert best["evaluate_after_fit"] is True
-    assert [lg["init_args"]["save_dir"] for lg in best["trainer"]["logger"]] == [str(tmp_path / "out" / "best")] * 2
+    assert [lg["init_args"]["save_dir"] for lg in best["trainer"]["logger"]] == [
+        str(tmp_path / "out" / "best")
+    ] * 2
 
 
 def test_shipped_sweep_files():
@@ -231,8 +275,14 @@ def test_shipped_sweep_files():
     from foldlab.registry import BACKBONES
 
     assert all(name in BACKBONES for name in grid["model.backbone.name"])
-    paper_best = {"model.lr": 1e-3, "batch_size": 32, "model.embedding_dim": 32, "model.eps_seconds": 3.0,
-                  "model.margin": 0.2, "model.backbone.name": "densenet121"}
+    paper_best = {
+        "model.lr": 1e-3,
+        "batch_size": 32,
+        "model.embedding_dim": 32,
+        "model.eps_seconds": 3.0,
+        "model.margin": 0.2,
+        "model.backbone.name": "densenet121",
+    }
     assert paper_best in table2.space.points()
 
     quick = load_sweep(REPO / "configs" / "sweep" / "quick.yaml")
@@ -286,7 +336,10 @@ def test_in_process_sweep_results_and_study_checks(tmp_path):
     raw = _spec(tmp_path, {"model.lr": [0.1, 0.2], "model.margin": [0.1, 0.4]}, study_name="s")
     spec = parse_sweep(raw, base_config=yaml.safe_load(QUICKSTART.read_text()))
     outcome = run_sweep(spec, trial_function=objective, log=_quiet)
-    assert sorted(outcome.completed) == sorted(n for n in seen if n not in outcome.failed) and len(outcome.failed) == 2
+    assert (
+        sorted(outcome.completed) == sorted(n for n in seen if n not in outcome.failed)
+        and len(outcome.failed) == 2
+    )
     res = outcome.results
     assert res.best_value == pytest.approx(2.1) and res.best_trial is not None
     best = yaml.safe_load(res.best_config.read_text())
@@ -299,7 +352,9 @@ def test_in_process_sweep_results_and_study_checks(tmp_path):
     md = res.markdown.read_text()
     assert "2 complete, 2 fail (of 4)" in md and md.index("| 2.1 |") < md.index("| 1.1 |")
     for n in seen:
-        assert yaml.safe_load((tmp_path / "out" / f"trial_{n}" / "sweep_trial.yaml").read_text())["model"]["lr"] in (0.1, 0.2)
+        assert yaml.safe_load((tmp_path / "out" / f"trial_{n}" / "sweep_trial.yaml").read_text())["model"][
+            "lr"
+        ] in (0.1, 0.2)
     # A second run of a finished study runs nothing.
     assert run_sweep(spec, trial_function=objective, log=_quiet).completed == []
     # A worker with another space on the same study is refused.
@@ -345,8 +400,12 @@ def test_many_worker_processes_claim_every_grid_point_once(tmp_path):
     )
     sweep = _write(
         tmp_path / "s.yaml",
-        _spec(tmp_path, {"model.lr": [1, 2, 3], "model.margin": [0.1, 0.2]},
-              objective={"function": "fast_objective:objective"}, storage=None),
+        _spec(
+            tmp_path,
+            {"model.lr": [1, 2, 3], "model.margin": [0.1, 0.2]},
+            objective={"function": "fast_objective:objective"},
+            storage=None,
+        ),
     )
     procs = [_worker(sweep, tmp_path, log=tmp_path / f"w{i}.log") for i in range(3)]
     for i, p in enumerate(procs):
@@ -354,7 +413,72 @@ def test_many_worker_processes_claim_every_grid_point_once(tmp_path):
     study = optuna.load_study(study_name="s", storage=open_storage(load_sweep(sweep).storage_url))
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 6
     assert len({t.user_attrs["foldlab:worker"] for t in study.trials}) >= 2  # the work was shared
-    assert _params_of(study.trials) == sorted({tuple(sorted(p.items())) for p in load_sweep(sweep).space.points()})
+    assert _params_of(study.trials) == sorted(
+        {tuple(sorted(p.items())) for p in load_sweep(sweep).space.points()}
+    )
+
+
+_RESULTS_WRITER = """
+import sys, time
+from foldlab.sweep import load_sweep, open_study, write_results
+spec = load_sweep(sys.argv[1])
+study, _ = open_study(spec, create=False)
+start = float(sys.argv[2])
+while time.time() < start:  # both writers start at the same instant
+    time.sleep(0.002)
+for _ in range(int(sys.argv[3])):
+    write_results(study, spec)
+"""
+
+
+def _read_results_whole(out: Path, n_rows: int) -> None:
+    """Each results file as a reader finds it at any moment: complete, never empty or cut short."""
+    rows = list(csv.DictReader(io.StringIO((out / "results.csv").read_text())))
+    assert len(rows) == n_rows and all(r["state"] == "complete" and r["trial_dir"] for r in rows), rows
+    md = (out / "results.md").read_text()
+    assert md.startswith("# Sweep") and md.endswith("\n") and "Best: trial" in md, md[-200:]
+    best = yaml.safe_load((out / "best_config.yaml").read_text())
+    assert isinstance(best, dict) and "model" in best and "trainer" in best
+
+
+def test_workers_stopping_together_leave_whole_result_files(tmp_path):
+    # Two workers write the study's results at the same instant, again and again, while a reader reads them:
+    # every file is replaced in one step, so the reader sees an old or a new file, never a torn one.
+    (tmp_path / "fast_objective.py").write_text(
+        "def objective(trial, config, trial_dir, spec):\n    return config['model']['lr']\n"
+    )
+    sweep = _write(
+        tmp_path / "s.yaml",
+        _spec(tmp_path, {"model.lr": [1, 2, 3], "model.margin": [0.1, 0.2]},
+              objective={"function": "fast_objective:objective"}, plots=False),
+    )
+    sys.path.insert(0, str(tmp_path))
+    try:
+        run_sweep(load_sweep(sweep), log=_quiet)
+    finally:
+        sys.path.remove(str(tmp_path))
+    out = tmp_path / "out"
+    _read_results_whole(out, 6)
+    start = time.time() + 4.0  # time for both to import foldlab and load the study
+    writers = [
+        subprocess.Popen([sys.executable, "-c", _RESULTS_WRITER, str(sweep), str(start), "60"], cwd=tmp_path,
+                         env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        for _ in range(2)
+    ]
+    reads = 0
+    try:
+        while any(w.poll() is None for w in writers):
+            _read_results_whole(out, 6)
+            reads += 1
+    finally:
+        for w in writers:
+            if w.poll() is None:
+                w.kill()
+    for w in writers:
+        assert w.wait(timeout=60) == 0, w.stdout.read().decode()[-2000:]
+    _read_results_whole(out, 6)
+    assert reads > 50
+    assert not [f.name for f in out.iterdir() if f.name.endswith(".tmp") or ".tmp." in f.name]
 
 
 def test_cli_dry_run_and_report(tmp_path, capsys):
@@ -407,8 +531,16 @@ def test_pruning_callback_stops_a_bad_run_at_validation(tmp_path):
     def run(score: float):
         trial = study.ask()
         cb = _pruning_callback(trial, "val/x")
-        trainer = pl.Trainer(max_steps=8, val_check_interval=2, callbacks=[cb], logger=False, enable_checkpointing=False,
-                             enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0)
+        trainer = pl.Trainer(
+            max_steps=8,
+            val_check_interval=2,
+            callbacks=[cb],
+            logger=False,
+            enable_checkpointing=False,
+            enable_progress_bar=False,
+            enable_model_summary=False,
+            num_sanity_val_steps=0,
+        )
         trainer.fit(Tiny(score), train_dataloaders=loader, val_dataloaders=loader)
         return trial, cb, trainer
 
@@ -427,15 +559,28 @@ def test_wandb_groups_trials_by_study_and_stays_offline(tmp_path, monkeypatch):
 
     from foldlab.sweep.objective import _loggers
 
-    spec = parse_sweep(_spec(tmp_path, {"model.lr": [0.1]}, logger="wandb", study_name="table2",
-                             wandb={"project": "fold", "tags": ["t2"]}), base_config={})
+    spec = parse_sweep(
+        _spec(
+            tmp_path,
+            {"model.lr": [0.1]},
+            logger="wandb",
+            study_name="table2",
+            wandb={"project": "fold", "tags": ["t2"]},
+        ),
+        base_config={},
+    )
     trial = optuna.create_study().ask()
     trial.suggest_categorical("model.lr", [0.1])
     monkeypatch.delenv("WANDB_MODE", raising=False)
     csv_logger, wandb_logger = _loggers(spec, trial, tmp_path / "trial_0")
     assert isinstance(csv_logger, CSVLogger) and isinstance(wandb_logger, WandbLogger)
     init = wandb_logger._wandb_init  # what wandb.init will get; the run itself starts at the first log
-    assert (init["group"], init["name"], init["project"], init["tags"]) == ("table2", "trial_0", "fold", ["t2"])
+    assert (init["group"], init["name"], init["project"], init["tags"]) == (
+        "table2",
+        "trial_0",
+        "fold",
+        ["t2"],
+    )
     assert init["config"] == {"study": "table2", "trial": 0, "model.lr": 0.1}
     assert wandb_logger._offline is True
     monkeypatch.setenv("WANDB_MODE", "online")  # the user's choice is respected
@@ -490,13 +635,19 @@ def test_two_worker_processes_train_every_grid_point_once(tmp_path, tiny_dataset
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 4
     assert _params_of(study.trials) == GRID
     for t in study.trials:  # the objective is the metric the trainer logged at its last validation
-        rows = [r for r in csv.DictReader((Path(t.user_attrs["foldlab:trial_dir"]) / "csv" / "metrics.csv").open())
-                if r.get("val/frac_pos_closer")]
+        rows = [
+            r
+            for r in csv.DictReader((Path(t.user_attrs["foldlab:trial_dir"]) / "csv" / "metrics.csv").open())
+            if r.get("val/frac_pos_closer")
+        ]
         assert rows and float(rows[-1]["val/frac_pos_closer"]) == pytest.approx(t.value)
         assert list((Path(t.user_attrs["foldlab:trial_dir"]) / "checkpoints").glob("*.ckpt"))
     assert not (tmp_path / "runs").exists()  # nothing was written where the base config would have
     workers = {t.user_attrs["foldlab:worker"] for t in study.trials}
-    print(f"trials per worker: {[sum(t.user_attrs['foldlab:worker'] == w for t in study.trials) for w in workers]}")
+    print(
+        "trials per worker: "
+        f"{[sum(t.user_attrs['foldlab:worker'] == w for t in study.trials) for w in workers]}"
+    )
 
 
 @pytest.mark.slow
@@ -547,7 +698,10 @@ def test_killed_sweep_resumes_without_rerunning_completed_trials(tmp_path, tiny_
     assert "4 complete, 1 fail (of 4)" in results
     best = max(complete, key=lambda t: (t.value, -t.number))
     config = yaml.safe_load((tmp_path / "out" / "best_config.yaml").read_text())
-    assert (config["model"]["lr"], config["model"]["margin"]) == (best.params["model.lr"], best.params["model.margin"])
+    assert (config["model"]["lr"], config["model"]["margin"]) == (
+        best.params["model.lr"],
+        best.params["model.margin"],
+    )
     assert config["trainer"]["default_root_dir"] == str(tmp_path / "out" / "best")
     assert config["data"]["root"] == str(tiny_dataset)
     from foldlab.train import build_cli
@@ -559,8 +713,13 @@ def test_killed_sweep_resumes_without_rerunning_completed_trials(tmp_path, tiny_
 @pytest.mark.slow
 def test_trial_selected_on_a_progress_metric_of_the_val_split(tmp_path, tiny_dataset):
     # One real training run, then the evaluation harness on the val split; the objective is its mean Spearman.
-    sweep = _tiny_training_sweep(tmp_path, tiny_dataset, objective={"metric": "progress/spearman"},
-                                 space={"model.lr": [1e-3]}, storage=f"journal:{tmp_path / 'journal.log'}")
+    sweep = _tiny_training_sweep(
+        tmp_path,
+        tiny_dataset,
+        objective={"metric": "progress/spearman"},
+        space={"model.lr": [1e-3]},
+        storage=f"journal:{tmp_path / 'journal.log'}",
+    )
     outcome = run_sweep(load_sweep(sweep), log=_quiet)
     assert outcome.completed == [0], outcome
     metrics = json.loads((tmp_path / "out" / "trial_0" / "evaluation" / "metrics.json").read_text())

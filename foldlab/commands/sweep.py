@@ -14,25 +14,39 @@ HELP = "hyper-parameter sweep with Optuna (grids, ranges; many workers, one stor
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", required=True, metavar="SWEEP.yaml", help="the sweep file (configs/sweep/*.yaml)")
-    parser.add_argument("--n-trials", type=int, default=None, help="trials of the whole study (default: the grid's size)")
+    parser.add_argument(
+        "--config", required=True, metavar="SWEEP.yaml", help="the sweep file (configs/sweep/*.yaml)"
+    )
+    parser.add_argument(
+        "--n-trials", type=int, default=None, help="trials of the whole study (default: the grid's size)"
+    )
     parser.add_argument(
         "--storage",
         default=None,
         help="Optuna storage URL (postgresql://..., mysql://..., sqlite:///f.db) or journal:PATH; "
         "default: the file's, else sqlite:///<output_dir>/study.db",
     )
-    parser.add_argument("--study-name", default=None, help="default: the file's study_name, else its file name")
-    parser.add_argument("--output-dir", default=None, help="trial folders and results (default: runs/sweeps/<study>)")
-    parser.add_argument("--max-trials", type=int, default=None, help="stop this worker after this many trials")
+    parser.add_argument(
+        "--study-name", default=None, help="default: the file's study_name, else its file name"
+    )
+    parser.add_argument(
+        "--output-dir", default=None, help="trial folders and results (default: runs/sweeps/<study>)"
+    )
+    parser.add_argument(
+        "--max-trials", type=int, default=None, help="stop this worker after this many trials"
+    )
     parser.add_argument(
         "--no-wait",
         action="store_true",
         help="exit when nothing is left to claim, instead of waiting for other workers' running trials",
     )
-    parser.add_argument("--report", action="store_true", help="only write results.csv/.md and best_config.yaml")
     parser.add_argument(
-        "--dry-run", action="store_true", help="check the file, print the space and the first trial's config; run nothing"
+        "--report", action="store_true", help="only write results.csv/.md and best_config.yaml"
+    )
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check the file, print the space and the first trial's config; run nothing",
     )
 
 
@@ -49,12 +63,18 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         import yaml
 
-        from foldlab.sweep.objective import trial_config
+        from foldlab.sweep.configs import trial_config
 
         space = spec.space
-        first = space.points()[0] if space.is_grid else {p.name: (p.values[0] if p.values else p.low) for p in space.params}
-        print(f"study {spec.study_name!r}: {'grid of ' + str(space.size) if space.is_grid else 'TPE'} "
-              f"({spec.target_trials} trials), {spec.direction} {spec.metric}, storage {spec.storage_url}")
+        first = (
+            space.points()[0]
+            if space.is_grid
+            else {p.name: (p.values[0] if p.values else p.low) for p in space.params}
+        )
+        print(
+            f"study {spec.study_name!r}: {'grid of ' + str(space.size) if space.is_grid else 'TPE'} "
+            f"({spec.target_trials} trials), {spec.direction} {spec.metric}, storage {spec.storage_url}"
+        )
         for p in space.params:
             print(f"  {p.name}: {json.dumps(p.describe(), default=str)}")
         print("first trial's config:")
@@ -63,11 +83,15 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         study, _ = open_study(spec, create=False)
         files = write_results(study, spec)
-        print(f"{files.markdown}\n{files.csv}\n{files.best_config or '(no completed trial yet: no best config)'}")
+        print(
+            f"{files.markdown}\n{files.csv}\n"
+            f"{files.best_config or '(no completed trial yet: no best config)'}"
+        )
         return 0
     outcome = run_sweep(spec, max_trials=args.max_trials, wait=not args.no_wait)
     print(
-        f"this worker: {len(outcome.completed)} completed, {len(outcome.pruned)} pruned, {len(outcome.failed)} failed"
+        f"this worker: {len(outcome.completed)} completed, {len(outcome.pruned)} pruned, "
+        f"{len(outcome.failed)} failed"
     )
     if outcome.results is not None and outcome.results.best_trial is not None:
         r = outcome.results

@@ -30,7 +30,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from foldlab.sweep.space import SweepError
+from foldlab.sweep.errors import SweepError
 
 __all__ = ["HEARTBEAT_ATTR", "beating", "retry_callback", "fail_stale_trials", "open_storage", "trial_id_of"]
 
@@ -66,7 +66,9 @@ def open_storage(url: str) -> Any:
     if url.startswith("journal:"):
         path = Path(url[len("journal:") :]).expanduser()
         if not path.name:
-            raise SweepError(f"storage {url!r}: journal:PATH needs a file path, e.g. journal:runs/sweeps/x/journal.log")
+            raise SweepError(
+                f"storage {url!r}: journal:PATH needs a file path, e.g. journal:runs/sweeps/x/journal.log"
+            )
         path.parent.mkdir(parents=True, exist_ok=True)
         from optuna.storages.journal import JournalFileBackend
 
@@ -91,16 +93,41 @@ def open_storage(url: str) -> Any:
                 _begin_immediate(storage.engine)
             return storage
         except ImportError as exc:  # a database driver that is not installed (psycopg2, pymysql)
-            raise SweepError(f"storage {url!r}: its database driver is missing ({exc}); pip install it") from exc
-        except Exception as exc:  # SQLAlchemy's ArgumentError / OperationalError: a malformed or unreachable URL
+            raise SweepError(
+                f"storage {_shown(url)!r}: its database driver is missing ({exc}); pip install it "
+                "(psycopg2-binary for postgresql://, pymysql for mysql+pymysql://)"
+            ) from exc
+        except (
+            Exception
+        ) as exc:  # SQLAlchemy's ArgumentError / OperationalError: a malformed or unreachable URL
             # Workers that start together race to create the schema ("table studies already exists", a
             # UNIQUE failure on alembic_version); the loser finds the tables made when it tries again.
-            racing = any(word in str(exc) for word in ("already exists", "UNIQUE constraint", "Duplicate", "locked"))
+            racing = any(
+                word in str(exc) for word in ("already exists", "UNIQUE constraint", "Duplicate", "locked")
+            )
             if racing and attempt + 1 < _OPEN_ATTEMPTS:
                 time.sleep(0.2 + random.random() * 0.5)
                 continue
-            raise SweepError(f"storage {url!r}: cannot open it ({type(exc).__name__}: {exc})") from exc
+            raise SweepError(
+                f"storage {_shown(url)!r}: cannot open it ({type(exc).__name__}: {_one_line(exc)})"
+            ) from exc
     raise AssertionError("unreachable")
+
+
+def _shown(url: str) -> str:
+    """The URL as a message may show it: without its password."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # not a URL SQLAlchemy can parse: nothing to hide
+        return url
+
+
+def _one_line(exc: BaseException) -> str:
+    """A database error on one line, without SQLAlchemy's "[SQL: ...]" and "(Background on this error)"."""
+    text = str(exc).split("(Background on this error", 1)[0].split("[SQL:", 1)[0]
+    return " ".join(text.split())
 
 
 def _begin_immediate(engine: Any) -> None:

@@ -24,8 +24,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from foldlab.sweep.objective import TrialFunction, load_function, train_trial, trial_config, write_config
-from foldlab.sweep.space import SweepError, SweepSpec
+from foldlab.sweep.configs import trial_config, write_config
+from foldlab.sweep.errors import SweepError
+from foldlab.sweep.objective import TrialFunction, load_function, train_trial
+from foldlab.sweep.spec import SweepSpec
 from foldlab.sweep.storage import beating, fail_stale_trials, open_storage, retry_callback, trial_id_of
 
 __all__ = ["SweepOutcome", "open_study", "run_sweep"]
@@ -63,15 +65,19 @@ def open_study(
     if storage is None:
         storage = open_storage(spec.storage_url)
     pruner = (
-        optuna.pruners.MedianPruner(n_startup_trials=spec.pruning_startup_trials, n_warmup_steps=spec.pruning_warmup)
+        optuna.pruners.MedianPruner(
+            n_startup_trials=spec.pruning_startup_trials, n_warmup_steps=spec.pruning_warmup
+        )
         if spec.pruning
         else optuna.pruners.NopPruner()
     )
-    kwargs = dict(study_name=spec.study_name, storage=storage, sampler=spec.space.sampler(spec.seed), pruner=pruner)
+    kwargs = dict(
+        study_name=spec.study_name, storage=storage, sampler=spec.space.sampler(spec.seed), pruner=pruner
+    )
     if not create and spec.study_name not in optuna.get_all_study_names(storage):
         raise SweepError(f"no study {spec.study_name!r} in {spec.storage_url}; run the sweep first")
     try:
-        # Creation is the one atomic step every storage offers: exactly one worker wins it and queues the grid.
+        # Creation is the one atomic step every storage offers: one worker wins it and queues the grid.
         study = optuna.create_study(direction=spec.direction, load_if_exists=False, **kwargs)
         created = True
     except optuna.exceptions.DuplicatedStudyError:
@@ -91,14 +97,16 @@ def open_study(
             break  # reported below
         if time.monotonic() > deadline:
             raise SweepError(
-                f"study {spec.study_name!r} in {spec.storage_url}: its creator never finished queueing the grid "
+                f"study {spec.study_name!r} in {spec.storage_url}: "
+                "its creator never finished queueing the grid "
                 f"(waited {wait_s:.0f} s); delete the study or use another --study-name"
             )
         time.sleep(0.2)
     stored = study.user_attrs.get(SPEC_ATTR)
     if stored != spec.fingerprint():  # the fingerprint holds the space, the metric and the direction
         raise SweepError(
-            f"study {spec.study_name!r} in {spec.storage_url} was made with another search space or objective "
+            f"study {spec.study_name!r} in {spec.storage_url} "
+            "was made with another search space or objective "
             f"(stored: {stored}; this sweep: {spec.fingerprint()}); use another --study-name"
         )
     return study, storage
@@ -157,7 +165,9 @@ def _run_one(
             trial.set_user_attr("foldlab:trial_dir", str(trial_dir.resolve()))
             trial.set_user_attr("foldlab:worker", f"{socket.gethostname()}:{os.getpid()}")
             config = trial_config(spec, values, trial_dir)
-            write_config(config, trial_dir / "sweep_trial.yaml", f"trial {trial.number} of study {spec.study_name}")
+            write_config(
+                config, trial_dir / "sweep_trial.yaml", f"trial {trial.number} of study {spec.study_name}"
+            )
             log(f"trial {trial.number}: {values}")
             started = time.monotonic()
             value = float(fn(trial, config, trial_dir, spec))
@@ -212,18 +222,28 @@ def run_sweep(
     failures_in_a_row = 0
     log(f"study {spec.study_name!r} ({spec.storage_url}), {spec.target_trials} trials in all")
     try:
-        while max_trials is None or len(outcome.completed) + len(outcome.pruned) + len(outcome.failed) < max_trials:
+        while (
+            max_trials is None
+            or len(outcome.completed) + len(outcome.pruned) + len(outcome.failed) < max_trials
+        ):
             stale = fail_stale_trials(study, storage, grace=spec.heartbeat_grace, retries=spec.retries)
             if stale:
-                log(f"trials {stale} lost their worker (no heartbeat for {spec.heartbeat_grace} s): queued again")
+                log(
+                    f"trials {stale} lost their worker "
+                    f"(no heartbeat for {spec.heartbeat_grace} s): queued again"
+                )
             trial = _claim(study, storage, spec)
             if trial is None:
                 if wait and _others_running(study):
-                    time.sleep(min(spec.heartbeat_interval, 2.0))  # another worker's trial may finish or go stale
+                    time.sleep(
+                        min(spec.heartbeat_interval, 2.0)
+                    )  # another worker's trial may finish or go stale
                     continue
                 break
             state = _run_one(study, storage, spec, trial, fn, log)
-            {"complete": outcome.completed, "pruned": outcome.pruned}.get(state, outcome.failed).append(trial.number)
+            {"complete": outcome.completed, "pruned": outcome.pruned}.get(state, outcome.failed).append(
+                trial.number
+            )
             failures_in_a_row = failures_in_a_row + 1 if state == "error" else 0
             if failures_in_a_row >= MAX_CONSECUTIVE_FAILURES:
                 error = study.get_trials(deepcopy=False)[trial.number].user_attrs.get("foldlab:error")
