@@ -65,6 +65,8 @@ __all__ = [
     "local_cost_row",
     "progress_many",
     "progress_online_step",
+    "sparse_table",
+    "padded_offsets",
     "progress_pair",
     "window_min",
 ]
@@ -256,23 +258,134 @@ def _dtw_backtrack(dirs, i, j, path):
     return k
 
 
+_STRIP = 4  # query rows of a symmetric-pattern DTW swept together (see _dtw_strip)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sym_cell(diag, left, up, c, w):
+    """One cell of symmetric1/2 DTW, with the tie order of ``dtw_row``: diagonal, horizontal, vertical."""
+    best = diag + w * c
+    code = DIAG
+    v = left + c
+    if v < best:
+        best = v
+        code = HORIZ
+    v = up + c
+    if v < best:
+        best = v
+        code = VERT
+    return best, code
+
+
+@njit(cache=True, nogil=True)
+def _sym_cell_at(r, j, lc, prev, g, dirs, w):
+    """Cell (r, j) of a strip (row ``r`` of ``g``/``dirs``/``lc``, ``prev`` the row above the strip)."""
+    inf = np.inf
+    up = prev[j] if r == 0 else g[r - 1, j]
+    diag = inf
+    left = inf
+    if j > 0:
+        diag = prev[j - 1] if r == 0 else g[r - 1, j - 1]
+        left = g[r, j - 1]
+    best, code = _sym_cell(diag, left, up, lc[r, j], w)
+    g[r, j] = best
+    dirs[r, j] = code
+
+
+@njit(cache=True, nogil=True)
+def _dtw_strip(lc, prev, g, dirs, w):
+    """Four consecutive rows (not the first) of symmetric1/2 DTW without a window, in one sweep.
+
+    ``lc``/``g``/``dirs``: (4, M) local costs, accumulated costs and directions of the strip; ``prev``
+    (M,): the row above it. Row by row, every cell waits for its left neighbour (an add and a compare:
+    the row is one long dependency chain); here row ``r`` works on column ``t - r`` at step ``t``, so
+    four independent chains run side by side, their values carried in registers. The same operations
+    in the same order as ``dtw_row``: identical results.
+    """
+    m = prev.shape[0]
+    if m < 5:
+        for r in range(4):
+            for j in range(m):
+                _sym_cell_at(r, j, lc, prev, g, dirs, w)
+        return
+    for r in range(4):  # the ramp: row r up to column 3 - r
+        for j in range(4 - r):
+            _sym_cell_at(r, j, lc, prev, g, dirs, w)
+    l0 = lc[0]
+    l1 = lc[1]
+    l2 = lc[2]
+    l3 = lc[3]
+    g0 = g[0]
+    g1 = g[1]
+    g2 = g[2]
+    g3 = g[3]
+    d0 = dirs[0]
+    d1 = dirs[1]
+    d2 = dirs[2]
+    d3 = dirs[3]
+    n0 = g0[3]  # each row's latest cell (the next one's left neighbour)
+    n1 = g1[2]
+    n2 = g2[1]
+    n3 = g3[0]
+    p1 = g0[2]  # the row above's cell before its latest one (the next one's diagonal)
+    p2 = g1[1]
+    p3 = g2[0]
+    for t in range(4, m):
+        b0, k0 = _sym_cell(prev[t - 1], n0, prev[t], l0[t], w)
+        b1, k1 = _sym_cell(p1, n1, n0, l1[t - 1], w)
+        b2, k2 = _sym_cell(p2, n2, n1, l2[t - 2], w)
+        b3, k3 = _sym_cell(p3, n3, n2, l3[t - 3], w)
+        p1 = n0
+        p2 = n1
+        p3 = n2
+        n0 = b0
+        n1 = b1
+        n2 = b2
+        n3 = b3
+        g0[t] = b0
+        g1[t - 1] = b1
+        g2[t - 2] = b2
+        g3[t - 3] = b3
+        d0[t] = k0
+        d1[t - 1] = k1
+        d2[t - 2] = k2
+        d3[t - 3] = k3
+    for r in range(1, 4):  # the ramp down: row r from column m - r
+        for j in range(m - r, m):
+            _sym_cell_at(r, j, lc, prev, g, dirs, w)
+
+
 @njit(cache=True, nogil=True)
 def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
     """Canonical DTW of query ``x`` (N, d) against expert ``yt[:, start:stop]``.
 
     ``path``: (N + M, 2) int64 buffer, filled from its end. Returns ``(cost, first)``: the path is
     ``path[first:]``; ``cost`` is ``inf`` (and the path empty) when no path fits the window.
+    Symmetric patterns without a window sweep four rows at a time (``_dtw_strip``); the rest goes
+    row by row (``dtw_row``); both give the same numbers.
     """
     n = x.shape[0]
     m = stop - start
-    lc = np.empty(m, dtype=yt.dtype)
+    lc = np.empty((_STRIP, m), dtype=yt.dtype)
     prev = np.empty(m, dtype=np.float64)
     cur = np.empty(m, dtype=np.float64)
+    g = np.empty((_STRIP, m), dtype=np.float64)
     dirs = np.empty((n, m), dtype=np.int8)
-    for i in range(n):
-        local_cost_row(x[i], yt, start, stop, lc)  # fused: each local cost computed once, used at once
-        dtw_row(i, lc, prev, cur, dirs[i], pattern, window)
-        prev, cur = cur, prev
+    strips = window < 0 and pattern != ASYMMETRIC
+    w = 2.0 if pattern == SYMMETRIC2 else 1.0
+    i = 0
+    while i < n:
+        if strips and i >= 1 and i + _STRIP <= n:
+            for r in range(_STRIP):
+                local_cost_row(x[i + r], yt, start, stop, lc[r])
+            _dtw_strip(lc, prev, g, dirs[i : i + _STRIP], w)
+            prev[:] = g[_STRIP - 1]
+            i += _STRIP
+        else:
+            local_cost_row(x[i], yt, start, stop, lc[0])  # fused: each local cost computed once, used at once
+            dtw_row(i, lc[0], prev, cur, dirs[i], pattern, window)
+            prev, cur = cur, prev
+            i += 1
     jend = dtw_select_end(prev, n, pattern, open_end)
     cost = prev[jend]
     if cost == np.inf:
@@ -338,36 +451,50 @@ def _pair_min(src, ahead, dst, count):
 
 
 @njit(cache=True, nogil=True)
+def sparse_table(src, w, buf_a, buf_b):
+    """Minima over runs of ``P`` cells of ``src`` (L,), ``P`` the largest power of two <= ``w``.
+
+    Returns ``(table, P)`` with ``table[q] = min(src[q : q + P])`` for ``q <= L - P``; ``table`` is
+    ``src`` itself when ``P == 1``, else one of the scratch buffers (each at least L long). A window
+    of ``w`` cells starting at ``q`` is then ``min(table[q], table[q + w - P])``. ``log2(P)`` passes,
+    each one vectorised loop, none sequential: for the windows used here this beats the
+    three-comparison algorithms (van Herk / Gil-Werman), whose prefix and suffix passes are chains.
+    """
+    n = src.shape[0]
+    k = 1
+    table = src
+    flip = False
+    while 2 * k <= w:
+        dst = buf_b if flip else buf_a
+        _pair_min(table, table[k:], dst, n - 2 * k + 1)
+        table = dst
+        flip = not flip
+        k *= 2
+    return table, k
+
+
+@njit(cache=True, nogil=True)
 def window_min(prev, s, out, buf_a, buf_b):
     """``out[j] = min(prev[k] for |k - j| <= s, 0 <= k < M)``: the sliding minimum over ``2 s + 1`` cells.
 
-    A sparse table: pad ``prev`` with ``s`` infinities each side, take minima over runs of 2, 4, ...,
-    ``P`` cells (``P`` the largest power of two <= ``2 s + 1``), each pass one vectorised loop, and read a
-    window as the minimum of two overlapping runs of ``P``. ``log2(2 s + 1) + 2`` passes, none of them
-    sequential, which beats the sequential three-comparison algorithms (van Herk / Gil-Werman) for
-    the window sizes used here. Scratch ``buf_a, buf_b``: at least ``M + 2 s`` long.
+    ``prev`` is copied between ``s`` infinities and reduced by :func:`sparse_table`; a window is the
+    minimum of two overlapping runs. Scratch ``buf_a, buf_b``: at least ``M + 2 s`` long.
     """
     inf = np.inf
     m = prev.shape[0]
-    w = 2 * s + 1
-    n = m + 2 * s
     for t in range(s):
         buf_a[t] = inf
         buf_a[s + m + t] = inf
     body = buf_a[s : s + m]
     for j in range(m):
         body[j] = prev[j]
-    k = 1
-    flip = False
-    while 2 * k <= w:
-        if flip:
-            _pair_min(buf_b, buf_b[k:], buf_a, n - 2 * k + 1)
-        else:
-            _pair_min(buf_a, buf_a[k:], buf_b, n - 2 * k + 1)
-        flip = not flip
-        k *= 2
-    src = buf_b if flip else buf_a
-    _pair_min(src, src[w - k :], out, m)
+    w = 2 * s + 1
+    if w == 1:
+        for j in range(m):
+            out[j] = prev[j]
+        return
+    table, k = sparse_table(buf_a[: m + 2 * s], w, buf_b, buf_a)
+    _pair_min(table, table[w - k :], out, m)
 
 
 @njit(cache=True, nogil=True)
@@ -403,11 +530,21 @@ def _progress_first_row(lc, row, open_begin):
         row[j] = lc[j] if open_begin else inf
 
 
-@njit(cache=True, nogil=True)
-def _progress_next_row(lc, prev, s, cur, wmin, buf_a, buf_b):
-    window_min(prev, s, wmin, buf_a, buf_b)
+@njit(cache=True, nogil=True, inline="never")
+def _add_window(lc, lo, hi, out):
+    # out[j] = lc[j] + min(lo[j], hi[j]): the recursion's row, the window's two runs read in place.
     for j in range(lc.shape[0]):
-        cur[j] = lc[j] + wmin[j]
+        u = lo[j]
+        v = hi[j]
+        out[j] = lc[j] + (u if u <= v else v)
+
+
+@njit(cache=True, nogil=True)
+def _progress_padded_row(lc, table, p, s, k, out):
+    """``out = lc + window minimum`` for the cells at padded positions ``p .. p + M - 1`` of a row whose
+    sparse ``table`` (runs of ``k``) was built over the padded previous row."""
+    m = lc.shape[0]
+    _add_window(lc, table[p - s : p - s + m], table[p + s - k + 1 : p + s - k + 1 + m], out)
 
 
 @njit(cache=True, nogil=True)
@@ -415,27 +552,29 @@ def progress_pair(x, yt, start, stop, s, open_begin, path_j):
     """The paper's aligner, offline, for query ``x`` (N, d) against expert ``yt[:, start:stop]``.
 
     Writes the matched expert frame of every query frame into ``path_j`` (N,) and returns the cost
-    ``min_j D[N-1, j]`` (the path ends at the lowest such ``j``). Keeps ``D`` (N, M) float64 to backtrack:
-    the predecessor of ``(i, j)`` is recomputed as the window's argmin, which is cheaper than carrying
+    ``min_j D[N-1, j]`` (the path ends at the lowest such ``j``). Keeps ``D`` (N, M) float64 to backtrack,
+    each row between ``s`` infinities so that the next row's window minimum reads it in place: the
+    predecessor of ``(i, j)`` is recomputed as the window's argmin, which is cheaper than carrying
     argmins through the sliding minimum.
     """
     n = x.shape[0]
     m = stop - start
+    w = 2 * s + 1
     lc = np.empty(m, dtype=yt.dtype)
-    wmin = np.empty(m, dtype=np.float64)
     buf_a = np.empty(m + 2 * s, dtype=np.float64)
     buf_b = np.empty(m + 2 * s, dtype=np.float64)
-    D = np.empty((n, m), dtype=np.float64)
+    D = np.full((n, m + 2 * s), np.inf)
     local_cost_row(x[0], yt, start, stop, lc)
-    _progress_first_row(lc, D[0], open_begin)
+    _progress_first_row(lc, D[0, s : s + m], open_begin)
     for i in range(1, n):
         local_cost_row(x[i], yt, start, stop, lc)
-        _progress_next_row(lc, D[i - 1], s, D[i], wmin, buf_a, buf_b)
-    j = _argmin(D[n - 1])
-    cost = D[n - 1, j]
+        table, k = sparse_table(D[i - 1], w, buf_a, buf_b)
+        _progress_padded_row(lc, table, s, s, k, D[i, s : s + m])
+    j = _argmin(D[n - 1, s : s + m])
+    cost = D[n - 1, s + j]
     path_j[n - 1] = j
     for i in range(n - 1, 0, -1):
-        j = _window_argmin(D[i - 1], j, s)
+        j = _window_argmin(D[i - 1, s : s + m], j, s)
         path_j[i - 1] = j
     return cost
 
@@ -458,26 +597,43 @@ def progress_many(xs, qoff, yt, eoff, s, open_begin, costs, path_j):
         )
 
 
+def padded_offsets(eoff: np.ndarray, s: int) -> np.ndarray:
+    """Where each expert's row starts in the streaming state: experts side by side, ``s`` infinities
+    before, between and after them (``(E,)`` int64; the state is ``eoff[-1] + (E + 1) s`` long)."""
+    return (eoff[:-1] + s * np.arange(1, eoff.shape[0], dtype=np.int64)).astype(np.int64)
+
+
 @njit(cache=True, nogil=True)
-def progress_online_step(x, yt, eoff, s, state, first, open_begin, lc, wmin, buf_a, buf_b, out_idx, out_cost):
+def progress_online_step(x, yt, eoff, poff, s, state, first, open_begin, lc, buf_a, buf_b, out_idx, out_cost):
     """One query frame ``x`` (d,) against every expert: one compiled call per frame for all experts.
 
-    ``state`` (sum M,) float64 holds every expert's last row ``D[i-1, :]`` and is updated in place;
-    ``first`` says that ``x`` is query frame 0. Scratch: ``lc`` (sum M,) in the experts' dtype, ``wmin``
-    (max M,), ``buf_a, buf_b`` (max M + 2 s,). Writes each expert's best-matching frame now and the
-    accumulated cost of that fit.
+    ``state`` holds every expert's last row ``D[i-1, :]``, expert ``e`` at ``state[poff[e]:][:M_e]``
+    between runs of ``s`` infinities (:func:`padded_offsets`), and is updated in place; ``first`` says
+    that ``x`` is query frame 0. The window minimum of all experts is one sparse table over the whole
+    padded state (the infinities keep experts apart), so each frame makes a few long vectorised passes
+    and allocates nothing. Scratch: ``lc`` (sum M,) in the experts' dtype, ``buf_a, buf_b`` (as long
+    as ``state``). Writes each expert's best-matching frame now and the accumulated cost of that fit.
     """
     total = yt.shape[1]
     local_cost_row(x, yt, 0, total, lc)  # all experts in one pass over the concatenated storage
-    for e in range(eoff.shape[0] - 1):
+    ne = eoff.shape[0] - 1
+    if first:
+        for e in range(ne):
+            a = eoff[e]
+            b = eoff[e + 1]
+            row = state[poff[e] : poff[e] + b - a]
+            _progress_first_row(lc[a:b], row, open_begin)
+            j = _argmin(row)
+            out_idx[e] = j
+            out_cost[e] = row[j]
+        return
+    table, k = sparse_table(state, 2 * s + 1, buf_a, buf_b)
+    for e in range(ne):
         a = eoff[e]
         b = eoff[e + 1]
-        row = state[a:b]
-        lce = lc[a:b]
-        if first:
-            _progress_first_row(lce, row, open_begin)
-        else:
-            _progress_next_row(lce, row, s, row, wmin[: b - a], buf_a, buf_b)
+        p = poff[e]
+        row = state[p : p + b - a]
+        _progress_padded_row(lc[a:b], table, p, s, k, row)
         j = _argmin(row)
         out_idx[e] = j
         out_cost[e] = row[j]

@@ -120,25 +120,26 @@ class ProgressDTWOnline(PackedOnlineAligner):
     def __init__(self, experts: Sequence[np.ndarray], aligner: ProgressDTW) -> None:
         super().__init__(experts, aligner._np_dtype)
         self.aligner = aligner
-        total = self._yt.shape[1]
-        longest = int(self.lengths.max())
-        self._state = np.empty(total, dtype=np.float64)
-        self._lc = np.empty(total, dtype=aligner._np_dtype)
-        self._wmin = np.empty(longest, dtype=np.float64)
-        self._buf_a = np.empty(longest + 2 * aligner.max_step, dtype=np.float64)
-        self._buf_b = np.empty(longest + 2 * aligner.max_step, dtype=np.float64)
+        s = aligner.max_step
+        self._poff = K.padded_offsets(self._eoff, s)
+        padded = self._yt.shape[1] + (self.n_experts + 1) * s
+        self._state = np.full(padded, np.inf)  # the gaps between experts stay +inf for good
+        self._lc = np.empty(self._yt.shape[1], dtype=aligner._np_dtype)
+        self._buf_a = np.empty(padded, dtype=np.float64)
+        self._buf_b = np.empty(padded, dtype=np.float64)
+
     def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(self._check_frame(frame), dtype=self.aligner._np_dtype)
         K.progress_online_step(
             x,
             self._yt,
             self._eoff,
+            self._poff,
             self.aligner.max_step,
             self._state,
             self._t == 0,
             self.aligner.open_begin,
             self._lc,
-            self._wmin,
             self._buf_a,
             self._buf_b,
             self._idx,
