@@ -14,10 +14,11 @@ from collections.abc import Sequence
 
 from foldlab import __version__
 from foldlab.errors import FoldlabError
-from foldlab.train import LIGHTNING_SUBCOMMANDS, run_lightning
+from foldlab.plugins import load_plugins
+from foldlab.train import LIGHTNING_SUBCOMMANDS, checkpoint_named_in, plugins_named_in, run_lightning
 
 # name -> module under foldlab.commands; each module has HELP, configure(parser), run(args) -> int.
-TOOLS = ("synth", "evaluate", "sweep", "progress", "monitor", "interpret", "registry")
+TOOLS = ("synth", "evaluate", "sweep", "progress", "monitor", "interpret", "registry", "configs")
 
 LIGHTNING_HELP = {
     "fit": "train a TCN embedding (LightningCLI): foldlab fit --config configs/quickstart.yaml",
@@ -31,8 +32,15 @@ def _tool(name: str):
     return importlib.import_module(f"foldlab.commands.{name}")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a bad option reported like every other user error: one line, status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="foldlab",
         description=(
             "Learn a task-progress metric from unlabelled multi-camera videos (Time-Contrastive Network, "
@@ -55,21 +63,42 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``foldlab`` command; a user's mistake ends as one line ``foldlab CMD: error: ...``, status 2."""
     args_list = list(sys.argv[1:] if argv is None else argv)
-    if args_list and args_list[0] in LIGHTNING_SUBCOMMANDS:
-        run_lightning(args_list)
-        return 0
-    parser = build_parser()
-    args = parser.parse_args(args_list)
-    if args.command is None:
-        parser.print_help()
-        return 0
+    command = args_list[0] if args_list and not args_list[0].startswith("-") else None
     try:
+        if command in LIGHTNING_SUBCOMMANDS:
+            run_lightning(args_list)  # it loads the plugins itself, once `--config NAME` is resolved
+            return 0
+        parser = build_parser()
+        args = parser.parse_args(args_list)
+        if args.command is None:
+            parser.print_help()
+            return 0
+        load_plugins(plugins_named_in(args_list), checkpoint=checkpoint_named_in(args_list))
         return int(args._run(args) or 0)
-    except (FoldlabError, FileNotFoundError) as exc:
-        # Errors that name a file or a value go to the user as one line; bugs keep their traceback.
-        print(f"foldlab {args.command}: error: {exc}", file=sys.stderr)
+    except Exception as exc:
+        if not is_user_error(exc):
+            raise  # a bug keeps its traceback
+        print(f"foldlab {command}: error: {one_line(exc)}", file=sys.stderr)
         return 2
+
+
+def is_user_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is the user's to fix (a bad file, option or value), not a bug in foldlab."""
+    if isinstance(exc, (FoldlabError, FileNotFoundError, argparse.ArgumentError)):
+        return True  # jsonargparse's parse errors are argparse.ArgumentError
+    # Lightning's own word for a bad configuration; looked up, not imported (`foldlab --help` stays fast).
+    misconfig = getattr(sys.modules.get("lightning.fabric.utilities.exceptions"), "MisconfigurationException", ())
+    return bool(misconfig) and isinstance(exc, misconfig)
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (jsonargparse's messages span several)."""
+    text = str(exc)
+    if isinstance(exc, FileNotFoundError) and exc.filename and not text.startswith(str(exc.filename)):
+        text = f"{exc.filename}: {exc.strerror or text}"
+    return " ".join(text.split()) or type(exc).__name__
 
 
 if __name__ == "__main__":

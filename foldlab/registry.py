@@ -1,17 +1,10 @@
-"""Plugin registries: name -> factory, for backbones, miners, aligners and fusions.
+"""Registries: name -> factory, for backbones, miners, aligners and fusions.
 
-A third party adds an entry in one of three ways, none of which touches foldlab's code:
-
-* a Python file (``plugins/my_aligner.py`` or any path) named in a config's ``plugins:`` list, in the
-  ``FOLDLAB_PLUGINS`` environment variable (``os.pathsep``-separated files or folders), or simply
-  placed in ``./plugins/`` of the working directory;
-* an installed package declaring the entry-point group ``foldlab.plugins`` (the entry point's module
-  is imported; it registers by decorator);
-* a ``class_path`` (``plugins.my_aligner.MyAligner`` or ``my_pkg.MyAligner``) in a config entry.
-
-Plugins are loaded before a config is parsed (``load_plugins``), so names in YAML resolve. A plugin
-that fails to import is reported with its name and path, and start-up goes on without it.
-``FOLDLAB_DISABLE_PLUGIN_AUTOLOAD=1`` switches off entry points and ``./plugins/``.
+A config names an entry by its registered name (``"dtw"``), by a mapping (``{name: dtw, window: 5}``),
+by a LightningCLI-style ``{class_path: pkg.Cls, init_args: {...}}``, or passes an object already built.
+The built-ins are a static table (name -> module), imported only when an entry is built, so listing
+names costs no torch import. Third-party entries come from plugins (:mod:`foldlab.plugins`), which
+the ``foldlab`` command loads before it parses anything.
 """
 
 from __future__ import annotations
@@ -20,15 +13,11 @@ import contextlib
 import difflib
 import fnmatch
 import importlib
-import importlib.util
 import inspect
 import os
 import sys
-import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from importlib.metadata import entry_points
-from pathlib import Path
 from typing import Any
 
 from foldlab.errors import FoldlabError
@@ -36,194 +25,212 @@ from foldlab.errors import FoldlabError
 __all__ = [
     "ALIGNERS",
     "BACKBONES",
+    "BUILTIN",
+    "BackboneSpec",
     "FUSIONS",
     "MINERS",
+    "MinerSpec",
     "REGISTRIES",
-    "PluginError",
     "Registry",
     "RegistryError",
-    "load_plugins",
+    "Spec",
+    "registering_from",
 ]
 
-ENTRY_POINT_GROUP = "foldlab.plugins"
 BUILTIN = "built-in"
-
-# Where the entries being registered right now come from; set while a plugin is imported.
-_current_source: str | None = None
+# Where plugins were loaded from (foldlab.plugins appends), for the "not registered" message.
+LOOKED_IN: list[str] = []
+_current_source: list[str] = []  # the plugin being imported right now (a stack)
 
 
 class RegistryError(FoldlabError, KeyError):
-    """A lookup or registration that cannot be done; the message says what would be accepted."""
+    """A lookup, registration or spec that cannot be done; the message says what would be accepted."""
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
 
 
 @dataclass(frozen=True)
-class PluginError:
-    """A plugin that failed to load: its name, where it was looked for, and why."""
-
-    name: str
-    location: str
-    error: str
-
-
-@dataclass(frozen=True)
 class Entry:
     name: str
-    factory: Callable[..., Any]
+    factory: Callable[..., Any] | None  # None: a built-in or entry point not imported yet
     source: str
+    location: str  # "module.qualname" once imported, else the module (or entry point) that defines it
 
 
 class Registry:
     """A named table of factories (classes or functions) that configs refer to by name.
 
     >>> ALIGNERS.register(name="band_dtw")(BandDTW)      # or as a decorator
-    >>> ALIGNERS.build("band_dtw", band=10)
     >>> ALIGNERS.build({"name": "band_dtw", "band": 10})
-    >>> ALIGNERS.build({"class_path": "plugins.band.BandDTW", "init_args": {"band": 10}})
     >>> ALIGNERS.list("dtw*")
     """
 
-    def __init__(self, name: str, locations: tuple[str, ...] = ()) -> None:
+    def __init__(self, name: str, builtins: Mapping[str, str] | None = None) -> None:
         self.name = name
-        self._entries: dict[str, Entry] = {}
-        # Modules that hold the built-ins: imported on first lookup, so importing the registry is cheap.
-        self._locations = locations
-        self._imported = not locations
+        self._entries: dict[str, Entry] = {n: Entry(n, None, BUILTIN, m) for n, m in (builtins or {}).items()}
 
-    # -- registration ---------------------------------------------------------------------------
-    def register(
-        self, obj: Callable[..., Any] | None = None, *, name: str | None = None, force: bool = False
-    ) -> Any:
-        """Register ``obj`` under ``name`` (default: its own ``__name__``); usable as a decorator.
+    def register(self, obj: Any = None, *, name: str | None = None, force: bool = False) -> Any:
+        """Register ``obj`` under ``name`` (default: its ``__name__``); usable as a decorator.
 
-        Registering a taken name is an error unless ``force=True``, which replaces the entry.
+        A taken name is refused unless ``force=True`` (the same definition imported again replaces itself).
         """
 
-        def add(target: Callable[..., Any]) -> Callable[..., Any]:
+        def add(target: Any) -> Any:
             key = name or getattr(target, "__name__", None)
-            if not key or not isinstance(key, str):
+            if not isinstance(key, str) or not key:
                 raise RegistryError(f"{self.name}: cannot register {target!r} without a name")
             old = self._entries.get(key)
-            if old is not None and not force and not _same_definition(old.factory, target):
-                raise RegistryError(
-                    f"{self.name}: the name {key!r} is already registered (from {old.source}); "
-                    f"pass force=True to override it, or choose another name"
-                )
-            self._entries[key] = Entry(key, target, _current_source or _source_of(target))
+            module = getattr(target, "__module__", "") or ""
+            if old is not None and not force:
+                same = old.factory is None and module == old.location.partition(":")[0]
+                if not same and not _same_definition(old.factory, target):
+                    raise RegistryError(
+                        f"{self.name}: the name {key!r} is already registered (from {old.source}); "
+                        f"pass force=True to override it, or choose another name"
+                    )
+            source = old.source if old is not None and old.factory is None and not force else None
+            source = source or (_current_source[-1] if _current_source else _source_of(module))
+            self._entries[key] = Entry(key, target, source, f"{module}.{getattr(target, '__qualname__', key)}")
             return target
 
-        if obj is None:
-            return add
-        return add(obj)
+        return add if obj is None else add(obj)
+
+    def add_lazy(self, name: str, location: str, source: str) -> None:
+        """Register ``name`` as ``module[:attr]``, imported when first built (entry points)."""
+        if name not in self._entries:
+            self._entries[name] = Entry(name, None, source, location)
 
     def unregister(self, name: str) -> None:
         self._entries.pop(name, None)
 
-    # -- lookup ---------------------------------------------------------------------------------
-    def _ensure_builtins(self) -> None:
-        if not self._imported:
-            self._imported = True
-            for module in self._locations:
-                importlib.import_module(module)
-
     def get(self, name: str) -> Callable[..., Any]:
         """The factory registered as ``name``; also accepts a short class name or a dotted class path."""
-        self._ensure_builtins()
-        if name in self._entries:
-            return self._entries[name].factory
-        by_class = [e for e in self._entries.values() if getattr(e.factory, "__name__", None) == name]
-        if len(by_class) == 1:
-            return by_class[0].factory
+        entry = self._entries.get(name)
+        if entry is None and name.isidentifier():  # a short class name: it needs every module imported
+            for other in list(self._entries):
+                with contextlib.suppress(RegistryError):  # a broken plugin is reported when it is named
+                    self._resolve(other)
+            found = [e for e in self._entries.values() if getattr(e.factory, "__name__", None) == name]
+            entry = found[0] if len(found) == 1 else None
+        if entry is not None:
+            return self._resolve(entry.name)
         if "." in name:
             return _import_object(name, self.name)
         close = difflib.get_close_matches(name, list(self._entries), n=3, cutoff=0.5)
         hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
         raise RegistryError(
             f"{self.name}: {name!r} is not registered.{hint} Registered: {', '.join(self.list()) or '(none)'}. "
-            f"Looked in: built-ins ({', '.join(self._locations) or '-'}), plugins loaded from "
-            f"{', '.join(_loaded_plugin_locations) or '(none)'}; a dotted class_path is imported directly."
+            f"Looked in: built-ins, plugins loaded from {', '.join(LOOKED_IN) or '(none)'}; "
+            f"a dotted class_path is imported directly."
         )
 
+    def _resolve(self, name: str) -> Callable[..., Any]:
+        entry = self._entries[name]
+        if entry.factory is not None:
+            return entry.factory
+        module, _, attr = entry.location.partition(":")
+        try:
+            with registering_from(entry.source):
+                imported = importlib.import_module(module)
+                obj = getattr(imported, attr) if attr else None
+        except Exception as exc:  # a broken plugin names itself, not a traceback deep in importlib
+            raise RegistryError(
+                f"{self.name}: {name!r} ({entry.source}) failed to import from {entry.location}: "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+        if obj is not None and self._entries[name].factory is None:  # an entry point's object, not decorated
+            self._entries[name] = Entry(name, obj, entry.source, f"{obj.__module__}.{obj.__qualname__}")
+        if self._entries[name].factory is None:
+            raise RegistryError(f"{self.name}: importing {module} did not register {name!r} (a stale table)")
+        return self._entries[name].factory
+
     def source(self, name: str) -> str:
-        self._ensure_builtins()
         return self._entries[name].source
 
     def list(self, include: str = "*", exclude: str | None = None) -> list[str]:
-        """Registered names matching the wildcard ``include`` and not ``exclude``, sorted."""
-        self._ensure_builtins()
+        """Registered names matching the wildcard ``include`` and not ``exclude``, sorted (imports nothing)."""
         names = sorted(n for n in self._entries if fnmatch.fnmatchcase(n, include))
-        if exclude:
-            names = [n for n in names if not fnmatch.fnmatchcase(n, exclude)]
-        return names
+        return [n for n in names if not (exclude and fnmatch.fnmatchcase(n, exclude))]
 
     def entries(self) -> list[Entry]:
-        self._ensure_builtins()
-        return [self._entries[n] for n in sorted(self._entries)]
+        return [self._entries[n] for n in self.list()]
 
     def __contains__(self, name: object) -> bool:
-        self._ensure_builtins()
         return name in self._entries
 
     def __iter__(self) -> Iterator[str]:
         return iter(self.list())
 
     def __len__(self) -> int:
-        self._ensure_builtins()
         return len(self._entries)
 
     def __repr__(self) -> str:
         return f"Registry({self.name!r}, {len(self)} entries)"
 
-    # -- building -------------------------------------------------------------------------------
-    def build(self, spec: Any, /, **kwargs: Any) -> Any:
-        """Build an object from a config entry.
+    def resolve_spec(self, spec: Any, /, **kwargs: Any) -> tuple[Callable[..., Any], dict[str, Any]]:
+        """The factory and arguments a spec names, checked against the factory's signature (nothing built).
 
-        ``spec`` is a registered name (``"dtw"``), a mapping ``{"name": "dtw", **kwargs}``, a
-        LightningCLI-style mapping ``{"class_path": "pkg.Cls", "init_args": {...}}``, or an object
-        that is already built (returned as it is). ``kwargs`` are added to the spec's own.
-        Keyword arguments left ``None`` in ``kwargs`` are dropped, so a default stays a default.
+        ``spec``: a name, ``{"name": ..., **options}`` or ``{"class_path": ..., "init_args": {...}}``.
+        ``kwargs`` are added to the spec's own; those left ``None`` are dropped (a default stays a default).
         """
-        kwargs = {k: v for k, v in kwargs.items() if v is not None}
         if isinstance(spec, str):
             factory, args = self.get(spec), {}
-        elif isinstance(spec, Mapping):
+        elif isinstance(spec, Mapping) and "class_path" in spec:
             spec = dict(spec)
-            if "class_path" in spec:
-                factory = self.get(spec.pop("class_path"))
-                args = dict(spec.pop("init_args", None) or {})
-                if spec:
-                    raise RegistryError(
-                        f"{self.name}: unexpected keys {sorted(spec)} beside class_path; "
-                        f"put arguments under init_args"
-                    )
-            elif "name" in spec:
-                factory = self.get(spec.pop("name"))
-                args = spec
-            else:
+            factory, args = self.get(spec.pop("class_path")), dict(spec.pop("init_args", None) or {})
+            if spec:
                 raise RegistryError(
-                    f"{self.name}: a config entry needs 'name' (one of {', '.join(self.list())}) "
-                    f"or 'class_path'; got keys {sorted(spec)}"
+                    f"{self.name}: unexpected keys {sorted(spec)} beside class_path; put arguments under init_args"
                 )
-        elif callable(spec) and not inspect.isclass(spec) and not inspect.isfunction(spec):
-            return spec  # an instance (e.g. a callable aligner object) already built
-        elif spec is None:
-            raise RegistryError(f"{self.name}: no spec given; expected one of {', '.join(self.list())}")
+        elif isinstance(spec, Mapping) and "name" in spec:
+            spec = dict(spec)
+            factory, args = self.get(spec.pop("name")), spec
+        elif isinstance(spec, Mapping):
+            raise RegistryError(
+                f"{self.name}: a config entry needs 'name' (one of {', '.join(self.list())}) "
+                f"or 'class_path'; got keys {sorted(spec)}"
+            )
         else:
-            return spec
-        args.update(kwargs)
+            raise RegistryError(f"{self.name}: expected a name or a mapping; got {spec!r}")
+        args.update({k: v for k, v in kwargs.items() if v is not None})
+        accepted = _accepted(factory)
+        unknown = sorted(set(args) - set(accepted)) if accepted is not None else []
+        if unknown:
+            close = {k: difflib.get_close_matches(k, accepted, n=1) for k in unknown}
+            hint = "".join(f" ({k!r}: did you mean {c[0]!r}?)" for k, c in close.items() if c)
+            raise RegistryError(
+                f"{self.name}: {getattr(factory, '__name__', factory)!r} has no option {', '.join(map(repr, unknown))}"
+                f"{hint}; it accepts {', '.join(accepted) or 'no options'}"
+            )
+        return factory, args
+
+    def build(self, spec: Any, /, **kwargs: Any) -> Any:
+        """Build an object from a config entry (see :meth:`resolve_spec`); an object already built is
+        returned as it is."""
+        if spec is None:
+            raise RegistryError(f"{self.name}: no spec given; expected one of {', '.join(self.list())}")
+        if not isinstance(spec, (str, Mapping)):
+            return spec  # an instance (a callable aligner object, a miner) already built
+        factory, args = self.resolve_spec(spec, **kwargs)
         try:
             return factory(**args)
         except TypeError as exc:
-            try:
-                sig = str(inspect.signature(factory))
-            except (TypeError, ValueError):
-                sig = "(...)"
             raise RegistryError(
-                f"{self.name}: cannot build {getattr(factory, '__name__', factory)!r} with "
-                f"arguments {sorted(args)}: {exc}. It accepts {sig}"
+                f"{self.name}: cannot build {getattr(factory, '__name__', factory)!r} with arguments "
+                f"{sorted(args)}: {exc}. It accepts {', '.join(_accepted(factory) or ['...'])}"
             ) from exc
+
+
+def _accepted(factory: Callable[..., Any]) -> list[str] | None:
+    """The keyword arguments ``factory`` takes, or None when it takes any (``**kwargs``) or cannot be read."""
+    try:
+        params = inspect.signature(factory).parameters.values()
+    except (TypeError, ValueError):
+        return None
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return None
+    return [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
 
 
 def _same_definition(a: Any, b: Any) -> bool:
@@ -233,17 +240,26 @@ def _same_definition(a: Any, b: Any) -> bool:
     return a is b or key(a) == key(b)
 
 
-def _source_of(obj: Any) -> str:
-    module = getattr(obj, "__module__", "") or ""
+def _source_of(module: str) -> str:
     return BUILTIN if module.split(".")[0] == "foldlab" else f"module {module}"
+
+
+@contextlib.contextmanager
+def registering_from(source: str) -> Iterator[None]:
+    """Entries registered inside this block are recorded as coming from ``source`` (a plugin)."""
+    _current_source.append(source)
+    try:
+        yield
+    finally:
+        _current_source.pop()
 
 
 def _import_object(path: str, registry: str) -> Any:
     module_name, _, attr = path.rpartition(".")
-    _ensure_cwd_on_path()
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())  # `class_path: plugins.x.Y` resolves from the project folder
     try:
-        module = importlib.import_module(module_name)
-        return getattr(module, attr)
+        return getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as exc:
         raise RegistryError(
             f"{registry}: cannot import class_path {path!r}: {exc}. A class_path is 'module.Class' "
@@ -251,135 +267,44 @@ def _import_object(path: str, registry: str) -> Any:
         ) from exc
 
 
-def _ensure_cwd_on_path() -> None:
-    # So that `class_path: plugins.x.Y` resolves from the project folder, as LightningCLI users expect.
-    cwd = os.getcwd()
-    if cwd not in sys.path:
-        sys.path.insert(0, cwd)
+class Spec:
+    """Annotation of an argument that takes a spec of ``registry``: LightningCLI checks it at parse time.
+
+    The value stays plain (a name or a mapping): it is what the checkpoint's hyper-parameters record.
+    """
+
+    registry: Registry
+
+    @classmethod
+    def check(cls, value: Any) -> Any:
+        """``value`` (a YAML mapping given on the command line is parsed), checked against the registry."""
+        if isinstance(value, str) and value.lstrip().startswith("{"):
+            import yaml
+
+            value = yaml.safe_load(value)
+        cls.registry.resolve_spec(value)
+        return value
 
 
-BACKBONES = Registry("backbones", ("foldlab.backbones",))
-MINERS = Registry("miners", ("foldlab.miners",))
-ALIGNERS = Registry("aligners", ("foldlab.aligners",))
-FUSIONS = Registry("fusions", ("foldlab.fusion",))
+# The built-ins, by module: listing them imports nothing (tests/test_registry.py checks the table).
+_BACKBONES = "foldlab.backbones.timm_backbones"
+BACKBONES = Registry("backbones", {
+    "small_cnn": "foldlab.backbones.small", **dict.fromkeys(
+        ("timm", "densenet121", "vgg16", "resnet18", "resnet50", "mobilenetv3_small"), _BACKBONES),
+})
+MINERS = Registry("miners", {"semi_hard": "foldlab.miners.semi_hard", "batch_hard": "foldlab.miners.batch_hard",
+                             "random": "foldlab.miners.random_miner"})
+ALIGNERS = Registry("aligners", {"dtw": "foldlab.aligners.dtw", "open_end_dtw": "foldlab.aligners.dtw",
+                                 "progress_dtw": "foldlab.aligners.progress_dtw"})
+FUSIONS = Registry("fusions", dict.fromkeys(("paper", "weighted", "mean", "median", "best"),
+                                            "foldlab.fusion.experts"))
 REGISTRIES: dict[str, Registry] = {r.name: r for r in (BACKBONES, MINERS, ALIGNERS, FUSIONS)}
 
-# -- plugin loading -------------------------------------------------------------------------------
-PLUGIN_ERRORS: list[PluginError] = []
-_loaded_plugin_locations: list[str] = []
-_loaded_files: set[Path] = set()
-_loaded_entry_points: set[str] = set()
+
+class BackboneSpec(Spec):
+    registry = BACKBONES
 
 
-@contextlib.contextmanager
-def _loading_from(source: str) -> Iterator[None]:
-    global _current_source
-    previous, _current_source = _current_source, source
-    try:
-        yield
-    finally:
-        _current_source = previous
+class MinerSpec(Spec):
+    registry = MINERS
 
-
-def _report(name: str, location: str, exc: BaseException) -> None:
-    err = PluginError(name, location, f"{type(exc).__name__}: {exc}")
-    PLUGIN_ERRORS.append(err)
-    warnings.warn(
-        f"foldlab plugin {name!r} ({location}) failed to load and is skipped: {err.error}",
-        RuntimeWarning,
-        stacklevel=3,
-    )
-
-
-def load_plugin_file(path: str | os.PathLike[str]) -> bool:
-    """Import one plugin file (each file once); a failure is reported, not raised. True if it loaded."""
-    file = Path(path).expanduser().resolve()
-    if file in _loaded_files:
-        return True
-    name = file.stem
-    if not file.is_file():
-        _report(name, str(file), FileNotFoundError("no such plugin file"))
-        return False
-    module_name = _module_name_for(file)
-    _ensure_cwd_on_path()
-    existing = sys.modules.get(module_name)
-    if existing is not None and Path(getattr(existing, "__file__", "") or "").resolve() == file:
-        _loaded_files.add(file)  # already imported through a class_path
-        return True
-    if existing is not None:
-        module_name = f"foldlab_plugin_{abs(hash(str(file)))}_{name}"
-    spec = importlib.util.spec_from_file_location(module_name, file)
-    if spec is None or spec.loader is None:
-        _report(name, str(file), ImportError("not an importable Python file"))
-        return False
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[module_name] = module
-    with _loading_from(f"plugin file {file}"):
-        try:
-            spec.loader.exec_module(module)
-        except Exception as exc:  # a broken plugin must not take start-up down
-            sys.modules.pop(module_name, None)
-            _report(name, str(file), exc)
-            return False
-    _loaded_files.add(file)
-    _loaded_plugin_locations.append(str(file))
-    return True
-
-
-def _module_name_for(file: Path) -> str:
-    """The name a plugin file is imported under: its importable dotted name where it has one (so that a
-    ``class_path`` naming it finds the same module), else a private ``foldlab_plugin_<stem>``."""
-    for entry in [os.getcwd(), *sys.path]:
-        try:
-            rel = file.with_suffix("").relative_to(Path(entry or ".").resolve())
-        except (ValueError, OSError):
-            continue
-        if rel.parts and all(part.isidentifier() for part in rel.parts):
-            return ".".join(rel.parts)
-    return f"foldlab_plugin_{file.stem}"
-
-
-def _plugin_files(location: str | os.PathLike[str]) -> list[Path]:
-    path = Path(location).expanduser()
-    if path.is_dir():
-        return sorted(p for p in path.glob("*.py") if not p.name.startswith("_"))
-    return [path]
-
-
-def load_entry_points() -> None:
-    """Import every module declared in the ``foldlab.plugins`` entry-point group (each once)."""
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.value in _loaded_entry_points:
-            continue
-        _loaded_entry_points.add(ep.value)
-        dist = getattr(ep.dist, "name", "?") if ep.dist else "?"
-        with _loading_from(f"entry point {ep.name} ({dist})"):
-            try:
-                ep.load()
-            except Exception as exc:
-                _report(ep.name, f"entry point {ep.value} of {dist}", exc)
-                continue
-        _loaded_plugin_locations.append(f"entry point {ep.name}")
-
-
-def load_plugins(paths: list[str] | tuple[str, ...] = (), *, autoload: bool | None = None) -> list[PluginError]:
-    """Load plugins from ``paths``, ``FOLDLAB_PLUGINS``, ``./plugins/`` and entry points.
-
-    ``autoload`` (default: on unless ``FOLDLAB_DISABLE_PLUGIN_AUTOLOAD`` is set) covers entry points and
-    ``./plugins/``; explicit paths and ``FOLDLAB_PLUGINS`` always load. Returns the errors seen so far.
-    """
-    if autoload is None:
-        autoload = os.environ.get("FOLDLAB_DISABLE_PLUGIN_AUTOLOAD", "") in ("", "0", "false", "False")
-    for registry in REGISTRIES.values():  # built-ins first, so a plugin cannot silently shadow one
-        registry._ensure_builtins()
-    locations: list[str] = list(paths)
-    env = os.environ.get("FOLDLAB_PLUGINS", "")
-    locations += [p for p in env.split(os.pathsep) if p]
-    if autoload and Path("plugins").is_dir():
-        locations.append("plugins")
-    for location in locations:
-        for file in _plugin_files(location):
-            load_plugin_file(file)
-    if autoload:
-        load_entry_points()
-    return list(PLUGIN_ERRORS)

@@ -14,12 +14,15 @@ from __future__ import annotations
 
 import os
 import sys
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from foldlab.registry import load_plugins
+from foldlab.errors import FoldlabError
+from foldlab.plugins import load_plugins
+from foldlab.share import expand_config_args
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")
 
@@ -29,6 +32,16 @@ def _cli_class() -> type:
     from lightning.pytorch.cli import LightningCLI
 
     class FoldlabCLI(LightningCLI):
+        def init_parser(self, **kwargs: Any) -> Any:
+            # Parse errors raise (foldlab.cli prints them as one line) instead of printing usage and exiting.
+            return super().init_parser(**{"exit_on_error": False, **kwargs})
+
+        def _parse_ckpt_path(self) -> None:
+            subcommand = self.config.get("subcommand")
+            if subcommand:
+                check_ckpt_path(self.config[subcommand].get("ckpt_path"))
+            super()._parse_ckpt_path()
+
         def add_arguments_to_parser(self, parser: Any) -> None:
             parser.add_argument(
                 "--plugins",
@@ -70,6 +83,37 @@ def _cli_kwargs() -> dict[str, Any]:
         datamodule_class=FoldDataModule,
         save_config_kwargs={"overwrite": True},
     )
+
+
+# --ckpt_path values that Lightning resolves itself (in the checkpoint callbacks' folder).
+SPECIAL_CKPT_PATHS = ("last", "best", "hpc")
+
+
+def check_ckpt_path(value: Any) -> None:
+    """Refuse a ``--ckpt_path`` that is missing or not a whole checkpoint, naming the file (one-line error)."""
+    if value is None or str(value) in SPECIAL_CKPT_PATHS or str(value).startswith("registry"):
+        return
+    path = Path(str(value)).expanduser()
+    if not path.is_file():
+        raise FoldlabError(
+            f"--ckpt_path {value}: no such checkpoint file (give a .ckpt written by `foldlab fit`, or 'last' "
+            f"to resume from the last checkpoint of the run's ModelCheckpoint folder)"
+        )
+    # torch.save writes a zip archive whose directory is at the end: a truncated copy has none.
+    if not zipfile.is_zipfile(path):
+        raise FoldlabError(
+            f"--ckpt_path {path}: not a complete checkpoint ({path.stat().st_size} bytes; truncated, or not "
+            f"written by torch.save): copy it again or point at another .ckpt"
+        )
+
+
+def checkpoint_named_in(argv: list[str]) -> str | None:
+    """The checkpoint a command line names (``--ckpt`` or ``--ckpt_path``), whose plugins load first."""
+    for i, arg in enumerate(argv):
+        key, eq, value = arg.partition("=")
+        if key in ("--ckpt", "--ckpt_path"):
+            return value if eq else (argv[i + 1] if i + 1 < len(argv) else None)
+    return None
 
 
 def plugins_named_in(argv: list[str]) -> list[str]:
@@ -123,7 +167,8 @@ def _prepare_environment() -> None:
 def run_lightning(argv: list[str]) -> None:
     """Run a LightningCLI subcommand (``fit`` ...) from command-line arguments."""
     _prepare_environment()
-    load_plugins(plugins_named_in(argv))
+    argv = expand_config_args(argv)  # `--config quickstart`: a packaged config by name (foldlab.share)
+    load_plugins(plugins_named_in(argv), checkpoint=checkpoint_named_in(argv))
     # LightningCLI warns when given args equal to sys.argv: let it read them itself then.
     _cli_class()(args=None if argv == sys.argv[1:] else argv, **_cli_kwargs())
 

@@ -144,3 +144,66 @@ def test_unknown_registry_name_in_config_is_a_clear_error(tmp_path, tiny_dataset
     run = _foldlab("fit", "--config", str(config))
     assert run.returncode != 0
     assert "semi_hardd" in run.stderr and "semi_hard" in run.stderr and "Did you mean" in run.stderr
+
+
+PLUGIN_BACKBONE = textwrap.dedent(
+    """
+    from foldlab.backbones.small import SmallCNN
+    from foldlab.registry import BACKBONES
+
+    @BACKBONES.register(name="plugin_cnn")
+    def plugin_cnn(pretrained=False, freeze=False, width: int = 8):
+        '''A plugin backbone: the small CNN under a name only this file registers.'''
+        return SmallCNN(width, reduction=4, pretrained=pretrained, freeze=freeze)
+    """
+)
+
+# evaluate, progress and monitor on one checkpoint, in one fresh process (plugins load per process).
+TOOLS_SCRIPT = textwrap.dedent(
+    """
+    import sys
+    from foldlab.cli import main
+
+    ckpt, data, out = sys.argv[1:4]
+    demo = data + "/demo_005"
+    runs = [
+        ["evaluate", "--ckpt", ckpt, "--out", out + "/eval", "--no-plots", "--probe-demos", "0", "--json"],
+        ["progress", demo, "--ckpt", ckpt, "--out", out + "/progress"],
+        ["monitor", "--ckpt", ckpt, "--source", *[f"{demo}/cam{i}.mp4" for i in range(3)], "--quiet",
+         "--csv", out + "/monitor.csv"],
+    ]
+    for argv in runs:
+        code = main(argv)
+        print("EXIT", argv[0], code, flush=True)
+    """
+)
+
+
+def test_plugin_backbone_checkpoint_runs_every_tool_from_another_folder(tmp_path, tiny_dataset):
+    """Issue 12: a checkpoint trained with a plugin backbone works in evaluate, progress and monitor, run
+    from a folder without the plugin, with FOLDLAB_PLUGINS pointing at it (they used to say 'not registered')."""
+    plugin = tmp_path / "plugin_home" / "my_backbone.py"
+    plugin.parent.mkdir()
+    plugin.write_text(PLUGIN_BACKBONE)
+    config = _config(tmp_path, tiny_dataset, max_steps=2, val_check_interval=2, evaluate_after_fit=False,
+                     plugins=[str(plugin)])
+    cfg = yaml.safe_load(config.read_text())
+    cfg["model"]["backbone"] = {"name": "plugin_cnn", "width": 8}
+    cfg["trainer"]["logger"] = False
+    config.write_text(yaml.safe_dump(cfg))
+    from foldlab.cli import main
+
+    assert main(["fit", "--config", str(config)]) == 0  # in-process: this process has the plugin loaded now
+    ckpt = tmp_path / "runs" / "checkpoints" / "last.ckpt"
+    state = torch.load(ckpt, map_location="cpu", weights_only=True)
+    assert state["foldlab_plugins"][0]["file"] == str(plugin.resolve())
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    env = {**os.environ, "WANDB_MODE": "offline", "FOLDLAB_PLUGINS": str(plugin)}
+    tools = subprocess.run([sys.executable, "-c", TOOLS_SCRIPT, str(ckpt), str(tiny_dataset), str(elsewhere)],
+                           cwd=elsewhere, env=env, capture_output=True, text=True)
+    assert tools.returncode == 0, tools.stderr[-3000:]
+    for command in ("evaluate", "progress", "monitor"):
+        assert f"EXIT {command} 0" in tools.stdout, tools.stderr[-3000:]
+    assert (elsewhere / "eval" / "metrics.json").is_file() and (elsewhere / "monitor.csv").is_file()

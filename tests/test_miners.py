@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from foldlab.miners import TIME_TOLERANCE, BatchHardMiner, RandomMiner, SemiHardMiner, pairwise_sq_distances
-from foldlab.registry import MINERS, load_plugins
+from foldlab.plugins import load_plugins
+from foldlab.registry import MINERS
 
 # -- brute-force reference (plain Python, one anchor at a time) -------------------------------------
 

@@ -9,7 +9,8 @@ import pytest
 
 from foldlab.aligners import DTW, ProgressDTW
 from foldlab.progress import ProgressEstimator
-from foldlab.registry import ALIGNERS, load_plugins
+from foldlab.plugins import load_plugins
+from foldlab.registry import ALIGNERS
 
 D = 8
 ROOT = Path(__file__).resolve().parents[1]

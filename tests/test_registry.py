@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from foldlab import registry as reg
-from foldlab.registry import ALIGNERS, Registry, RegistryError, load_plugins
+from foldlab.plugins import load_plugins
+from foldlab.registry import ALIGNERS, Registry, RegistryError
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -38,7 +39,8 @@ PLUGIN_SOURCE = textwrap.dedent(
 @pytest.fixture
 def clean_aligners():
     """Leave ALIGNERS as it was: tests register throw-away entries."""
-    ALIGNERS._ensure_builtins()
+    for name in ALIGNERS.list():
+        ALIGNERS.get(name)  # import the built-ins first: the snapshot must not hold entries not imported yet
     before = dict(ALIGNERS._entries)
     yield ALIGNERS
     ALIGNERS._entries.clear()

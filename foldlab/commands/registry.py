@@ -27,16 +27,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from foldlab.registry import PLUGIN_ERRORS, REGISTRIES, load_plugins
+    """Print the table; the built-ins are listed from the registries' static table (no torch import)."""
+    from foldlab.plugins import PLUGIN_ERRORS, load_plugins
+    from foldlab.registry import REGISTRIES
 
-    load_plugins(args.plugins)
+    load_plugins(args.plugins)  # foldlab.cli has loaded the automatic ones already; these are the extra
     chosen = args.registry or list(REGISTRIES)
     table = {
-        name: [
-            {"name": e.name, "object": f"{e.factory.__module__}.{e.factory.__qualname__}", "source": e.source}
-            for e in REGISTRIES[name].entries()
-            if e.name in REGISTRIES[name].list(args.pattern)
-        ]
+        name: [{"name": e.name, "object": e.location, "source": e.source}
+               for e in REGISTRIES[name].entries() if e.name in REGISTRIES[name].list(args.pattern)]
         for name in chosen
     }
     if args.json:

@@ -22,9 +22,28 @@ from torch import nn
 from foldlab.errors import FoldlabError
 from foldlab.miners.base import Miner, Triplets
 from foldlab.models.head import EmbeddingHead
-from foldlab.registry import BACKBONES, MINERS
+from foldlab.registry import BACKBONES, MINERS, BackboneSpec, MinerSpec
 
 __all__ = ["LR_SCHEDULES", "TCN", "TCNModule", "lr_factor", "triplet_margin_loss"]
+
+
+def _register_spec_types() -> None:
+    """Teach jsonargparse (LightningCLI, and ``load_from_checkpoint`` of a LightningCLI run) the registry
+    spec types: checked at parse time, so ``--print_config`` catches a typo, and kept as plain values."""
+    try:
+        from jsonargparse.typing import register_type
+    except ImportError:  # jsonargparse comes with LightningCLI; without it nothing parses these types
+        return
+    for spec_type in (BackboneSpec, MinerSpec):
+        register_type(spec_type, serializer=_plain, deserializer=spec_type.check,
+                      type_check=lambda value, _type: False)
+
+
+def _plain(value: Any) -> Any:
+    return value
+
+
+_register_spec_types()
 
 
 def triplet_margin_loss(embeddings: torch.Tensor, triplets: Triplets, margin: float) -> torch.Tensor:
@@ -126,9 +145,9 @@ class TCNModule(L.LightningModule):
 
     def __init__(
         self,
-        backbone: str | dict[str, Any] = "small_cnn",
+        backbone: BackboneSpec = "small_cnn",
         embedding_dim: int = 32,
-        miner: str | dict[str, Any] = "semi_hard",
+        miner: MinerSpec = "semi_hard",
         margin: float = 0.2,
         eps_seconds: float = 3.0,
         lr: float = 1e-3,
@@ -284,3 +303,10 @@ class TCNModule(L.LightningModule):
             if spec.get("pretrained", False) is not False:
                 spec["pretrained"] = False
             hparams["backbone"] = spec
+        # The plugins that defined this model's backbone and miner: loading the checkpoint loads them first.
+        from foldlab.plugins import CHECKPOINT_KEY, plugin_origin
+
+        specs = ((BACKBONES, self.hparams.backbone), (MINERS, self.hparams.miner))
+        origins = [plugin_origin(registry.resolve_spec(spec)[0] if isinstance(spec, (str, Mapping)) else spec)
+                   for registry, spec in specs]
+        checkpoint[CHECKPOINT_KEY] = [o for o in origins if o is not None]
