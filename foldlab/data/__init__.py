@@ -1,5 +1,10 @@
 """foldlab's data layer: dataset reader, frame cache, time-contrastive sampler and the DataModule.
 
+Import public names from here. The reader is split by job: :mod:`.demo` (the types), :mod:`.format` (the
+DATA.md files, read and written), :mod:`.frames` (frame I/O), :mod:`.cameras` (rules every layout shares),
+the layouts :mod:`.demo_folder` (DATA.md) and :mod:`.folding` (the paper's dataset), :mod:`.splits`, and
+:mod:`.dataset` (``load_dataset`` and its ``LAYOUTS`` table).
+
 The synthetic generator lives in :mod:`foldlab.data.synth` and is imported only when used. The DataModule is
 imported lazily too (``from foldlab.data import FoldDataModule`` works), so reading a dataset does not pull in
 Lightning.
