@@ -1,5 +1,6 @@
-# An overlay that uses the example plugin aligner (plugins/band_dtw.py) for the evaluation after fit:
-#   foldlab fit --config configs/quickstart.yaml --config configs/experiment/band_dtw_plugin.yaml
-plugins: [plugins/band_dtw.py]
+# Overlay: the evaluation after fit uses the example plugin aligner band_dtw (plugins/band_dtw.py).
+#   foldlab fit --config quickstart --config experiment/band_dtw_plugin
+# The plugin path is relative to this file, so it resolves in the repository and inside an install.
+plugins: [../../plugins/band_dtw.py]
 evaluate_args:
   aligner: {name: band_dtw}

@@ -1,0 +1,189 @@
+"""Packaging: the configs and the example plugin ship inside foldlab and resolve by name; one version; a wheel
+that installs into a fresh venv and trains from an empty folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+import venv
+from pathlib import Path
+
+import pytest
+import yaml
+
+import foldlab
+from foldlab.share import (
+    ConfigNotFoundError,
+    configs_dir,
+    expand_config_args,
+    packaged_configs,
+    plugins_dir,
+    resolve_config,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED = ["quickstart", "paper", "experiment/resnet18_frozen", "experiment/band_dtw_plugin", "sweep/quick",
+           "sweep/table2"]
+
+
+def test_packaged_configs_are_the_repositorys_top_level_folders() -> None:
+    # The editable install maps foldlab.share.configs/plugins onto configs/ and plugins/: nothing is copied.
+    assert configs_dir().resolve() == (REPO / "configs").resolve()
+    assert plugins_dir().resolve() == (REPO / "plugins").resolve()
+    assert (plugins_dir() / "band_dtw.py").is_file()
+    names = [c.name for c in packaged_configs()]
+    assert set(SHIPPED) <= set(names)
+    assert all(c.description for c in packaged_configs()), [c.name for c in packaged_configs()]
+
+
+def test_a_config_resolves_by_name_and_a_path_stays_a_path(tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # an empty folder: no configs/ here
+    root = configs_dir()
+    assert resolve_config("quickstart") == str(root / "quickstart.yaml")
+    assert resolve_config("configs/quickstart.yaml") == str(root / "quickstart.yaml")  # the README's command
+    assert resolve_config("experiment/resnet18_frozen") == str(root / "experiment" / "resnet18_frozen.yaml")
+    assert resolve_config("sweep/quick.yaml") == str(root / "sweep" / "quick.yaml")
+    own = tmp_path / "quickstart.yaml"  # a file of one's own wins over the packaged one of that name
+    own.write_text("seed_everything: 1\n")
+    assert resolve_config("quickstart.yaml") == "quickstart.yaml"
+    assert resolve_config(str(own)) == str(own)
+    assert resolve_config("{trainer: {max_steps: 3}}") == "{trainer: {max_steps: 3}}"  # inline YAML
+    with pytest.raises(ConfigNotFoundError, match=r"'quickstrat'.*Did you mean 'quickstart'.*foldlab config"):
+        resolve_config("quickstrat")
+    argv = ["fit", "--config", "paper", "-c=experiment/resnet18_frozen", "--model.lr", "0.1",
+            "--config=x.yaml"]
+    (tmp_path / "x.yaml").write_text("{}\n")
+    assert expand_config_args(argv) == [
+        "fit", "--config", str(root / "paper.yaml"), f"-c={root / 'experiment' / 'resnet18_frozen.yaml'}",
+        "--model.lr", "0.1", "--config=x.yaml",
+    ]
+
+
+def test_foldlab_configs_lists_each_with_a_description(capsys) -> None:
+    from foldlab.cli import main
+
+    assert main(["configs", "--json"]) == 0
+    table = {c["name"]: c for c in json.loads(capsys.readouterr().out)["configs"]}
+    assert set(SHIPPED) <= set(table)
+    assert table["quickstart"]["description"].startswith("foldlab quickstart")
+    assert main(["configs", "experiment/*"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any(line.startswith("experiment/resnet18_frozen ") for line in lines)
+    assert not any(line.startswith("paper ") for line in lines)
+
+
+def test_version_is_written_once_and_python_dash_m_works() -> None:
+    from importlib.metadata import version
+
+    text = (REPO / "pyproject.toml").read_text()
+    assert 'dynamic = ["version"]' in text and not re.search(r"^version\s*=\s*\"", text, re.M)
+    assert version("foldlab") == foldlab.__version__  # the installed metadata reads foldlab.__version__
+    run = subprocess.run([sys.executable, "-m", "foldlab", "--version"], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.strip() == f"foldlab {foldlab.__version__}", run.stderr
+
+
+@pytest.mark.parametrize("name", ["quickstart", "paper"])
+def test_both_shipped_configs_parse(name, capsys, monkeypatch, tmp_path) -> None:
+    """`foldlab fit --config NAME --print_config`, in this process (LightningCLI exits after printing)."""
+    from foldlab.train import run_lightning
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["foldlab"])
+    with pytest.raises(SystemExit) as done:
+        run_lightning(["fit", "--config", name, "--print_config"])
+    assert done.value.code in (None, 0)
+    printed = yaml.safe_load(capsys.readouterr().out)
+    shipped = yaml.safe_load((configs_dir() / f"{name}.yaml").read_text())
+    assert printed["model"]["backbone"] == {**printed["model"]["backbone"], **shipped["model"]["backbone"]}
+    assert printed["data"]["augment"] == shipped["data"]["augment"]
+    assert printed["trainer"]["max_steps"] == shipped["trainer"]["max_steps"]
+
+
+def _site_packages(python: Path) -> str:
+    code = "import sysconfig; print(sysconfig.get_paths()['purelib'])"
+    return subprocess.check_output([str(python), "-c", code], text=True).strip()
+
+
+def _build_wheel(dest: Path) -> Path:
+    # From a copy of the sources, so that the build's build/ and *.egg-info stay out of the checkout.
+    src = dest / "src"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for folder in ("foldlab", "configs", "plugins"):
+        shutil.copytree(REPO / folder, src / folder, ignore=ignore)
+    for name in ("pyproject.toml", "setup.py", "README.md"):
+        shutil.copy2(REPO / name, src / name)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dest),
+         str(src)],
+        check=True, capture_output=True, text=True,
+    )
+    (wheel,) = dest.glob("foldlab-*.whl")
+    return wheel
+
+
+@pytest.mark.slow
+def test_wheel_installs_into_a_fresh_venv_and_trains_from_an_empty_folder(tmp_path, tiny_dataset) -> None:
+    clock = {"start": time.perf_counter()}
+    wheel = _build_wheel(tmp_path)
+    clock["wheel"] = time.perf_counter()
+    # A fresh venv that borrows this one's dependencies (torch & co, no download) through a .pth file, and
+    # gets foldlab from the wheel alone: the checkout is on no path of it.
+    env_dir = tmp_path / "venv"
+    venv.EnvBuilder(with_pip=False).create(env_dir)
+    python = env_dir / ("Scripts" if os.name == "nt" else "bin") / "python"
+    site = Path(_site_packages(python))
+    (site / "deps.pth").write_text(_site_packages(Path(sys.executable)) + "\n")
+    pip = [sys.executable, "-m", "pip", "--python", str(python)]  # this venv's pip installs into the new one
+    subprocess.run([*pip, "install", "--no-deps", "-q", str(wheel)], check=True, capture_output=True,
+                   text=True)
+    clock["venv + install"] = time.perf_counter()
+    foldlab_cmd = python.parent / "foldlab"
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    env = {**os.environ, "WANDB_MODE": "offline", "PYTHONPATH": "", "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1"}
+
+    def foldlab_in_empty(*args: str) -> subprocess.Popen:
+        return subprocess.Popen([str(foldlab_cmd), *args], cwd=empty, env=env, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+    # A few short steps on the tiny dataset, with the packaged quickstart, the packaged overlay that loads the
+    # packaged example plugin (beside the config), and the evaluation after fit using that plugin's aligner.
+    tiny = empty / "tiny.yaml"
+    tiny.write_text(yaml.safe_dump({
+        "trainer": {"max_steps": 3, "val_check_interval": 3, "enable_progress_bar": False,
+                    "logger": [{"class_path": "lightning.pytorch.loggers.CSVLogger",
+                                "init_args": {"save_dir": "runs/quickstart"}}]},
+        "data": {"root": str(tiny_dataset), "synthesize": None, "image_size": 32, "demos_per_batch": 2,
+                 "steps_per_demo": 4, "val_batches": 1, "split_fractions": [0.5, 0.17, 0.33]},
+        "model": {"fc_dim": 64, "conv_channels": [16, 16, 16, 16]},
+        "evaluate_args": {"aligner": {"name": "band_dtw"}, "probe_demos": 2, "pairs": 4, "cost_frames": 5,
+                          "plots": False},
+    }))
+    jobs = {
+        "print": foldlab_in_empty("fit", "--config", "quickstart", "--print_config"),
+        "fit": foldlab_in_empty("fit", "--config", "quickstart", "--config", "experiment/band_dtw_plugin",
+                                "--config", "tiny.yaml"),
+    }
+    out = {name: (job.communicate(timeout=240), job.returncode) for name, job in jobs.items()}
+    clock["print_config + fit (side by side)"] = time.perf_counter()
+    marks = list(clock.items())
+    phases = (f"{k} {t - marks[i][1]:.1f} s" for i, (k, t) in enumerate(marks[1:]))
+    print("wheel test phases:", ", ".join(phases))
+    for name, ((_, stderr), rc) in out.items():
+        assert rc == 0, f"{name}: {stderr[-3000:]}"
+
+    installed = subprocess.check_output(
+        [str(python), "-c", "import foldlab.share as s; print(s.configs_dir()); print(s.plugins_dir())"],
+        cwd=empty, env=env, text=True).split()
+    assert all(Path(p).is_relative_to(site) for p in installed), installed  # the wheel's copies, not the repo
+    printed = yaml.safe_load(out["print"][0][0])
+    assert printed["model"]["backbone"]["name"] == "small_cnn" and printed["trainer"]["max_steps"] == 800
+    assert "failed to load" not in out["fit"][0][1], out["fit"][0][1][-2000:]
+    ckpts = empty / "runs" / "quickstart" / "checkpoints"
+    assert (ckpts / "last.ckpt").is_file()
+    assert "band_dtw" in (empty / "runs" / "quickstart" / "evaluation" / "metrics.json").read_text()
