@@ -12,26 +12,39 @@ hash and global step; every metric that foldlab writes carries it.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import pathlib
 import re
-import tempfile
 import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from foldlab.atomic import atomic_save_npy, atomic_write_text
+from foldlab.data import Demo
 from foldlab.errors import FoldlabError
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = ["CameraMismatchError", "CheckpointError", "Embedder", "EmbedderInfo", "file_sha256"]
 
 # Bump when the on-disk embedding format or the preprocessing changes, so old caches are not read.
 EMBED_CACHE_VERSION = 1
+
+TRUST_ENV = "FOLDLAB_TRUST_CHECKPOINTS"
+#: What an untrusted checkpoint may hold besides tensors and plain containers (torch's weights_only set).
+#: foldlab's own checkpoints (``foldlab fit``, a TCNModule saved by Lightning) need nothing more; a path given
+#: as a ``pathlib`` object to the data module's ``root`` or ``cache_dir`` is pickled as one of these, and
+#: building a path runs no code.
+SAFE_GLOBALS = (pathlib.PosixPath, pathlib.PurePosixPath, pathlib.WindowsPath, pathlib.PureWindowsPath)
 
 
 class CheckpointError(FoldlabError):
@@ -131,7 +144,7 @@ class Embedder:
 
     def __init__(
         self,
-        model: Any,
+        model: torch.nn.Module,
         image_size: int,
         *,
         device: str = "cpu",
@@ -164,62 +177,45 @@ class Embedder:
         *,
         batch_size: int = 128,
         cache_dir: str | Path | None = None,
+        trust: bool | None = None,
     ) -> Embedder:
         """Load a ``TCNModule`` checkpoint, put it in eval mode and check that its weights really loaded.
+
+        The file is unpickled with ``torch.load(weights_only=True)`` and only :data:`SAFE_GLOBALS` allowed, so
+        a checkpoint from someone else cannot run code on load; one that needs more is refused with a
+        :class:`CheckpointError` saying how to trust it: ``trust=True`` (``--trust-checkpoint``) or
+        ``FOLDLAB_TRUST_CHECKPOINTS=1`` (``trust=None``, the default, reads that variable). Plugins
+        (``./plugins/``, ``FOLDLAB_PLUGINS``, entry points) are loaded first, so that a plugin backbone or
+        miner named in the checkpoint's hparams is registered.
 
         Raises :class:`CheckpointError` naming the file when it is missing, unreadable, not a TCNModule
         checkpoint, or when a loaded tensor differs from the checkpoint's.
         """
-        import torch
+        from foldlab.models.tcn import TCNModule
+        from foldlab.plugins import load_plugins
 
         path = Path(path).expanduser()
         if not path.is_file():
-            raise CheckpointError(f"{path}: checkpoint not found (pass --ckpt PATH to a .ckpt written by `foldlab fit`)")
-        try:
-            ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as exc:
-            raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {exc})") from exc
+            raise CheckpointError(
+                f"{path}: checkpoint not found (pass --ckpt PATH to a .ckpt written by `foldlab fit`)"
+            )
+        trusted = trusted_checkpoints() if trust is None else bool(trust)
+        ckpt = _load_checkpoint(path, trusted)
         if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
             raise CheckpointError(f"{path}: not a Lightning checkpoint (no 'state_dict' key)")
+        load_plugins(checkpoint=ckpt)  # its backbone / miner may come from a plugin
         try:
-            from foldlab.models.tcn import TCNModule
-        except ImportError as exc:  # pragma: no cover - the model package is part of foldlab
-            raise CheckpointError(f"cannot import foldlab.models.tcn.TCNModule: {exc}") from exc
-        try:
-            with warnings.catch_warnings():
+            with _allowlisted(), warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message=".*weights_only.*")
-                model = TCNModule.load_from_checkpoint(path, map_location="cpu", weights_only=False)
-        except TypeError:
-            model = TCNModule.load_from_checkpoint(path, map_location="cpu")  # older Lightning: no weights_only
+                model = TCNModule.load_from_checkpoint(path, map_location="cpu", weights_only=not trusted)
         except Exception as exc:
             raise CheckpointError(
                 f"{path}: cannot build a TCNModule from this checkpoint ({type(exc).__name__}: {exc})"
             ) from exc
         model.eval()
         checked = _check_weights(model, ckpt["state_dict"], path)
-        hp = dict(ckpt.get("hyper_parameters") or {})
-        image_size = hp.get("image_size") or getattr(getattr(model, "hparams", {}), "get", lambda *_: None)(
-            "image_size"
-        )
-        dm = dict(ckpt.get("datamodule_hyper_parameters") or {})
-        if not image_size:
-            image_size = dm.get("image_size")
-        if not image_size:
-            raise CheckpointError(f"{path}: the checkpoint's hparams do not record image_size")
-        info = EmbedderInfo(
-            checkpoint=str(path.resolve()),
-            sha256=file_sha256(path),
-            global_step=ckpt.get("global_step"),
-            epoch=ckpt.get("epoch"),
-            image_size=int(image_size),
-            dim=hp.get("embedding_dim") or hp.get("dim"),
-            cameras=_training_cameras(ckpt),
-            device=str(device),
-            weights_checked=checked,
-            datamodule=dm,
-            datamodule_state=_datamodule_state(ckpt),
-        )
-        return cls(model, int(image_size), device=device, batch_size=batch_size, cache_dir=cache_dir, info=info)
+        info = _info_of(path, ckpt, model, device, checked)
+        return cls(model, info.image_size, device=device, batch_size=batch_size, cache_dir=cache_dir, info=info)
 
     # ------------------------------------------------------------------ cameras
     def check_cameras(self, cameras: int | Sequence[str], expected: int | Sequence[str] | None = None,
@@ -285,9 +281,9 @@ class Embedder:
         return flat.reshape(V, T, -1)
 
     # ------------------------------------------------------------------ cache
-    def cache_key(self, demo: Any) -> str:
+    def cache_key(self, demo: Demo) -> str:
         """Hash of the checkpoint content, the preprocessing and the demo's files (path, size, mtime)."""
-        from foldlab.data.layout import frame_files
+        from foldlab.data import frame_files
 
         h = hashlib.sha256(
             f"v{EMBED_CACHE_VERSION}|{self.info.sha256 or id(self.model)}|{self.image_size}|{demo.num_frames}".encode()
@@ -301,12 +297,12 @@ class Embedder:
                 h.update(f"|{f.resolve()}|{st.st_size}|{st.st_mtime_ns}".encode())
         return h.hexdigest()[:24]
 
-    def cache_path(self, demo: Any) -> Path:
+    def cache_path(self, demo: Demo) -> Path:
         """Where ``demo``'s embeddings are cached for this checkpoint."""
         model_dir = (self.info.sha256 or f"unsaved-{id(self.model)}")[:16]
         return self.cache_dir / "embeddings" / model_dir / f"{_safe(demo.id)}-{self.cache_key(demo)}.npy"
 
-    def embed_demo(self, demo: Any, *, frames: np.ndarray | None = None, use_cache: bool = True) -> np.ndarray:
+    def embed_demo(self, demo: Demo, *, frames: np.ndarray | None = None, use_cache: bool = True) -> np.ndarray:
         """A :class:`foldlab.data.Demo`'s embeddings, (V, T, d) float32, cameras in ``demo.cameras`` order.
 
         Read from the cache when this checkpoint has embedded these files before; otherwise decoded
@@ -329,10 +325,10 @@ class Embedder:
             frames = read_demo_frames(demo, size=self.image_size)
         emb = self.embed_frames(frames)
         if path is not None:
-            _atomic_save(path, emb)
+            atomic_save_npy(path, emb)
             meta = path.with_suffix(".json")
             if not meta.exists():
-                _atomic_write_text(meta, json.dumps({"demo": demo.id, "path": str(demo.path), **self.info.to_dict()}))
+                atomic_write_text(meta, json.dumps({"demo": demo.id, "path": str(demo.path), **self.info.to_dict()}))
         return emb
 
     def ms_per_image(self) -> float:
@@ -340,7 +336,7 @@ class Embedder:
         return 1000.0 * self.seconds / self.images if self.images else float("nan")
 
 
-def _check_weights(model: Any, state_dict: dict[str, Any], path: Path) -> int:
+def _check_weights(model: torch.nn.Module, state_dict: dict[str, torch.Tensor], path: Path) -> int:
     """Compare every checkpoint tensor with the model's; raise when one is missing or differs."""
     import torch
 
@@ -359,24 +355,61 @@ def _check_weights(model: Any, state_dict: dict[str, Any], path: Path) -> int:
     return len(state_dict)
 
 
-def _atomic_save(path: Path, array: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.save(f, array)
-        os.replace(tmp, path)  # readers see the old file or the complete new one, never a partial one
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def trusted_checkpoints() -> bool:
+    """True when ``FOLDLAB_TRUST_CHECKPOINTS`` is set to 1/true/yes: checkpoints may then run code on load."""
+    return os.environ.get(TRUST_ENV, "").strip().lower() in ("1", "true", "yes")
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
+def _allowlisted() -> contextlib.AbstractContextManager[Any]:
+    import torch
+
+    scope = getattr(torch.serialization, "safe_globals", None)  # torch >= 2.5
+    return scope(list(SAFE_GLOBALS)) if scope is not None else contextlib.nullcontext()
+
+
+def _load_checkpoint(path: Path, trusted: bool) -> dict[str, Any]:
+    """The checkpoint's content; untrusted files only with tensors, containers and :data:`SAFE_GLOBALS`."""
+    import pickle
+
+    import torch
+
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        with _allowlisted():
+            return torch.load(path, map_location="cpu", weights_only=not trusted)
+    except pickle.UnpicklingError as exc:
+        needs = re.search(r"(?:Unsupported global|Unsupported operand|Trying to call reduce)[^.\n]*", str(exc))
+        if not trusted and needs:
+            raise CheckpointError(
+                f"{path}: refused to load: its pickle needs more than tensors and plain containers "
+                f"({needs.group(0).strip()}), and unpickling it could run code; if you trust where it comes "
+                f"from, pass trust=True / --trust-checkpoint or set {TRUST_ENV}=1"
+            ) from None
+        raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {_first_line(exc)})") from exc
+    except Exception as exc:
+        raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {_first_line(exc)})") from exc
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [""])[0]
+
+
+def _info_of(path: Path, ckpt: dict[str, Any], model: torch.nn.Module, device: str, checked: int) -> EmbedderInfo:
+    hp = dict(ckpt.get("hyper_parameters") or {})
+    dm = dict(ckpt.get("datamodule_hyper_parameters") or {})
+    image_size = hp.get("image_size") or dict(getattr(model, "hparams", {}) or {}).get("image_size")
+    image_size = image_size or dm.get("image_size")
+    if not image_size:
+        raise CheckpointError(f"{path}: the checkpoint's hparams do not record image_size")
+    return EmbedderInfo(
+        checkpoint=str(path.resolve()),
+        sha256=file_sha256(path),
+        global_step=ckpt.get("global_step"),
+        epoch=ckpt.get("epoch"),
+        image_size=int(image_size),
+        dim=hp.get("embedding_dim") or hp.get("dim"),
+        cameras=_training_cameras(ckpt),
+        device=str(device),
+        weights_checked=checked,
+        datamodule=dm,
+        datamodule_state=_datamodule_state(ckpt),
+    )

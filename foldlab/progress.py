@@ -38,6 +38,7 @@ import numpy as np
 from foldlab.aligners.base import Aligner, OnlineAligner, PrefixOnlineAligner
 from foldlab.coordinates import COORDINATES, expert_coordinates
 from foldlab.errors import FoldlabError
+from foldlab.fusion.band import BAND_LEVEL, band_z, candidate_band
 from foldlab.fusion.cameras import CameraFusion, build_camera_fusion
 from foldlab.fusion.experts import ExpertFusion, Fused
 from foldlab.registry import ALIGNERS, FUSIONS
@@ -52,7 +53,9 @@ class ProgressDetails:
     """Everything behind a progress curve; C candidates = (expert, channel) pairs in ``candidates``.
 
     ``progress`` (T,); ``expert_progress``, ``expert_index``, ``cost``, ``weights`` (C, T) float64;
-    ``kept`` (C, T) bool (the candidates the fusion used); ``candidates``: list of (expert, channel).
+    ``kept`` (C, T) bool (the candidates the fusion used); ``candidates``: list of (expert, channel);
+    ``spread``, ``lower``, ``upper`` (T,): the confidence band (:mod:`foldlab.fusion.band`): the kept
+    candidates' scaled MAD and the band ``progress -+ z * spread`` of the estimator's ``band_level``.
     """
 
     progress: np.ndarray
@@ -62,6 +65,9 @@ class ProgressDetails:
     kept: np.ndarray
     weights: np.ndarray
     candidates: list[tuple[int, int]]
+    spread: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 def _check_array(arr: Any, name: str) -> np.ndarray:
@@ -91,6 +97,7 @@ class ProgressEstimator:
         cameras: ``mean``, ``concat``, ``per_camera`` or a ``CameraFusion`` instance.
         coordinate: ``time``, ``arc_length``, ``consensus``, or a list of (M_e,) arrays.
         mode: default readout of ``score`` (``path`` or ``causal``; see the module docstring).
+        band_level: nominal level of the per-frame confidence band of ``score_details`` (default 0.9).
     """
 
     def __init__(
@@ -101,7 +108,10 @@ class ProgressEstimator:
         cameras: str | CameraFusion = "mean",
         coordinate: str | Sequence[np.ndarray] = "time",
         mode: Mode = "path",
+        band_level: float = BAND_LEVEL,
     ) -> None:
+        band_z(band_level)  # a bad level fails here, not at the first frame
+        self.band_level = float(band_level)
         self.aligner = ALIGNERS.build(aligner)
         if not callable(getattr(self.aligner, "align", None)):
             raise FoldlabError(f"aligner: {self.aligner!r} has no align(query, expert) method")
@@ -235,14 +245,20 @@ class ProgressEstimator:
     def _fuse(self, index: np.ndarray, cost: np.ndarray) -> ProgressDetails:
         prog = self._lookup(index)
         fused: Fused = self.fusion.fuse(prog, cost)
+        progress = np.asarray(fused.progress, dtype=np.float64).reshape(-1)
+        kept = np.asarray(fused.kept, dtype=bool).reshape(prog.shape)
+        band = candidate_band(prog, kept, progress, self.band_level)
         return ProgressDetails(
-            progress=np.asarray(fused.progress, dtype=np.float64).reshape(-1),
+            progress=progress,
             expert_progress=prog,
             expert_index=index,
             cost=cost,
-            kept=np.asarray(fused.kept, dtype=bool).reshape(prog.shape),
+            kept=kept,
             weights=np.asarray(fused.weights, dtype=np.float64).reshape(prog.shape),
             candidates=list(self.candidates),
+            spread=band.spread,
+            lower=band.lower,
+            upper=band.upper,
         )
 
     # -- streaming ------------------------------------------------------------------------------

@@ -200,7 +200,7 @@ def test_monitor_streams_a_10fps_video_with_a_latency_breakdown(ckpt: Path, bar_
 
 @needs_progress
 def test_monitor_realtime_paces_a_file_at_its_frame_rate(ckpt: Path, bar_data: Path, tmp_path: Path) -> None:
-    from foldlab.tools import open_session
+    from foldlab.session import open_session
     from foldlab.tools.monitor import monitor
 
     demo = bar_data / "t_fake"
@@ -234,7 +234,8 @@ def test_monitor_bad_inputs(ckpt: Path, bar_data: Path, tmp_path: Path, capsys) 
 def _ruler_reward(bar_data: Path, tmp_path: Path, **kwargs):
     from foldlab.data import load_dataset
     from foldlab.embed import Embedder
-    from foldlab.evaluate.harness import EvalOptions, build_estimator
+    from foldlab.evaluate.harness import EvalOptions
+    from foldlab.session import build_estimator
     from foldlab.tools.reward import ProgressReward
 
     index = load_dataset(bar_data)

@@ -7,10 +7,15 @@ import platform
 import resource
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-__all__ = ["hardware", "hardware_string", "latency_summary", "peak_memory_mb", "split_stream_time"]
+if TYPE_CHECKING:
+    from foldlab.data import Demo
+    from foldlab.session import Session
+
+__all__ = ["cost_figures", "hardware", "hardware_string", "latency_summary", "peak_memory_mb", "split_stream_time"]
 
 
 def _cpu_model() -> str:
@@ -113,3 +118,55 @@ def split_stream_time(stream: object, total_s: float) -> tuple[float, float] | N
     fusion.fuse(last.expert_progress, last.cost)
     fuse_s = time.perf_counter() - t0
     return max(0.0, total_s - fuse_s), fuse_s
+
+
+def cost_figures(session: Session, demo: Demo, emb: np.ndarray, frames: int, score_s: float,
+                 frames_scored: int) -> dict[str, Any]:
+    """The evaluation's cost figures: embedding time per image and per frame (all cameras), streaming
+    align + fuse latency per frame on ``frames`` frames of ``demo`` (``emb``: its embeddings), the offline
+    scoring time per frame (``score_s`` over ``frames_scored``), end-to-end rate, memory, hardware."""
+    import math
+    import time
+
+    from foldlab.data import read_demo_frames
+
+    embedder, estimator = session.embedder, session.estimator
+    n = min(demo.num_frames, frames)
+    images = read_demo_frames(demo, size=embedder.image_size)[:, :n]
+    cameras = images.shape[0]
+    embedder.embed_frames(images[:, : min(n, 4)])  # warm-up: first calls pay allocation and kernel selection
+    t0 = time.perf_counter()
+    embedder.embed_frames(images)
+    embed_ms_frame = 1000.0 * (time.perf_counter() - t0) / n
+    stream = estimator.stream()
+    align_ms: list[float] = []
+    fuse_ms: list[float] = []
+    total_ms: list[float] = []
+    for t in range(n):
+        t0 = time.perf_counter()
+        stream.update(emb[:, t])
+        total = time.perf_counter() - t0
+        total_ms.append(1000.0 * total)
+        split = split_stream_time(stream, total)
+        if split is not None:
+            align_ms.append(1000.0 * split[0])
+            fuse_ms.append(1000.0 * split[1])
+    stream_ms = float(np.median(total_ms)) if total_ms else math.nan
+    device = str(embedder.device)
+    out = {
+        "frames_timed": n,
+        "cameras": cameras,
+        "experts": len(estimator.experts),
+        "embed_ms_per_image": embed_ms_frame / cameras,
+        "embed_ms_per_frame": embed_ms_frame,
+        "stream_ms_per_frame": latency_summary(total_ms),
+        "offline_score_ms_per_frame": 1000.0 * score_s / max(1, frames_scored),
+        "fps_end_to_end": 1000.0 / (embed_ms_frame + stream_ms) if stream_ms == stream_ms else math.nan,
+        "peak_memory": peak_memory_mb(device),
+        "hardware": hardware(device),
+        "hardware_string": hardware_string(device),
+    }
+    if align_ms:
+        out["align_ms_per_frame"] = latency_summary(align_ms)
+        out["fuse_ms_per_frame"] = latency_summary(fuse_ms)
+    return out

@@ -18,6 +18,9 @@ from scipy import stats
 from foldlab.errors import FoldlabError
 
 __all__ = [
+    "EMBEDDING_METRICS",
+    "GT_METRICS",
+    "PROGRESS_METRICS",
     "HIGHER_IS_BETTER",
     "align_kendall",
     "align_kendall_pairs",
@@ -36,6 +39,12 @@ __all__ = [
     "summarize",
     "voc",
 ]
+
+#: The per-demo progress metrics, in the order every table shows them; GT_METRICS need ``progress.csv``.
+PROGRESS_METRICS = ("spearman", "kendall", "mae", "final_err", "voc", "rise_after_progress", "drop_from_peak")
+GT_METRICS = ("spearman", "kendall", "mae", "final_err", "rise_after_progress")
+#: The embedding metrics (TCC's and the linear probes).
+EMBEDDING_METRICS = ("align_kendall", "cycle_consistency", "probe_r2", "phase_acc")
 
 # Direction of each metric, so that a summary knows which tail holds the bad demos.
 HIGHER_IS_BETTER: dict[str, bool] = {

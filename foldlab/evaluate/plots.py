@@ -9,14 +9,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from foldlab.atomic import atomic_write_with
 from foldlab.errors import FoldlabError
+
+if TYPE_CHECKING:
+    from foldlab.data import Demo
 
 __all__ = [
     "TIME_CMAP_COLOURS",
     "choose_points",
+    "plot_demo",
     "plot_progress",
     "plot_projection",
     "save_figure",
@@ -66,8 +72,7 @@ def _figure(width: float, height: float):
 def save_figure(fig, path: str | Path) -> Path:
     """Write ``fig`` as PNG (folders created) and return the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", bbox_inches="tight")
+    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", bbox_inches="tight"))
     return path
 
 
@@ -127,9 +132,11 @@ def plot_progress(
     n_points: int = 5,
     fps: float | None = None,
     title: str | None = None,
+    band: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Path:
     """Predicted (and true) progress against time, with frames shown at ``points`` (default: the biggest
-    changes of the prediction, as in the paper's Fig. 7). ``frames`` is (T, H, W, 3) uint8 RGB of one camera."""
+    changes of the prediction, as in the paper's Fig. 7). ``frames`` is (T, H, W, 3) uint8 RGB of one camera;
+    ``band`` (lower, upper), each (T,), is shaded around the prediction (the confidence band)."""
     pred = np.asarray(predicted, dtype=np.float64).ravel()
     T = pred.size
     x = np.arange(T) / fps if fps else np.arange(T)
@@ -139,6 +146,9 @@ def plot_progress(
         ax.plot(x, np.asarray(true).ravel(), color="0.2", lw=2, label="true progress")
     for name, curve in (baselines or {}).items():
         ax.plot(x, np.asarray(curve).ravel(), ls="--", lw=1, label=f"{name} baseline")
+    if band is not None:
+        lo, hi = (np.asarray(b, dtype=np.float64).ravel() for b in band)
+        ax.fill_between(x, lo, hi, color="tab:red", alpha=0.18, lw=0, label="confidence band")
     ax.plot(x, pred, color="tab:red", lw=2, label="foldlab")
     ax.set_xlabel("time (s)" if fps else "frame")
     ax.set_ylabel("progress")
@@ -217,3 +227,29 @@ def plot_projection(
     if title:
         ax.set_title(title)
     return save_figure(fig, path)
+
+
+def plot_demo(path: str | Path, demo: Demo, pred: np.ndarray, *, n_points: int = 5,
+              band: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
+    """``plot_progress`` of one dataset demo: its first camera's frames at the biggest changes (only those
+    are decoded), its true progress when labelled, the ``time`` baseline and the confidence ``band``."""
+    from foldlab.data import read_frames
+    from foldlab.evaluate import baselines
+
+    points = choose_points(pred, n_points)
+    cam = next(iter(demo.cameras))
+    thumbs = read_frames(demo.cameras[cam], indices=points)
+    frames = np.zeros((demo.num_frames, *thumbs.shape[1:]), np.uint8)
+    frames[points] = thumbs
+    scenario = (demo.meta or {}).get("scenario")
+    return plot_progress(
+        path,
+        pred,
+        demo.progress,
+        baselines={"time": baselines.time(demo.num_frames)},
+        frames=frames,
+        points=points,
+        fps=demo.fps,
+        band=band,
+        title=f"{demo.id}" + (f" ({scenario})" if scenario else "") + f", camera {cam}",
+    )

@@ -22,11 +22,9 @@ from typing import Any
 import numpy as np
 
 from foldlab.errors import FoldlabError
+from foldlab.session import Session
 
 __all__ = ["FrameSource", "MonitorSummary", "monitor", "open_source"]
-
-STAGES = ("read", "embed", "align", "fuse", "align+fuse", "total")
-
 
 class FrameSource:
     """Frames of a video file, a frame folder or a camera (by index), as (H, W, 3) uint8 RGB."""
@@ -160,7 +158,7 @@ class MonitorSummary:
 
 
 def monitor(
-    session: Any,
+    session: Session,
     sources: Sequence[str | int | Path],
     *,
     realtime: bool = False,
@@ -174,7 +172,7 @@ def monitor(
     warmup: bool = True,
 ) -> MonitorSummary:
     """Stream ``sources`` (one per camera, in the session's camera order) through ``session``
-    (:func:`foldlab.tools.open_session`), printing one line per ``every`` frames through ``echo``.
+    (:func:`foldlab.session.open_session`), printing one line per ``every`` frames through ``echo``.
 
     ``warmup`` embeds and aligns the first frame once before the stream starts (not counted), so that
     one-off costs (first inference, numba compilation) do not show as the first frame's latency.

@@ -10,28 +10,20 @@ from __future__ import annotations
 
 import csv
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from foldlab.atomic import atomic_open
+from foldlab.data import DatasetError, Demo, frame_files, read_demo_folder, read_demo_frames, read_frames
+from foldlab.data.cameras import common_length
+from foldlab.data.frames import probe_video
 from foldlab.errors import FoldlabError
+from foldlab.session import Session
 
 __all__ = ["ProgressResult", "draw_progress_bar", "progress_of", "resolve_inputs", "write_progress_video"]
-
-
-@dataclass
-class Recording:
-    """The input streams of one recording: camera name -> video file or frame folder."""
-
-    name: str
-    sources: dict[str, Path]
-    num_frames: int
-    fps: float
-    progress: np.ndarray | None = None
 
 
 @dataclass
@@ -44,135 +36,92 @@ class ProgressResult:
     cameras: list[str] = field(default_factory=list)
 
 
-def resolve_inputs(inputs: Sequence[str | Path], fps: float | None = None) -> Recording:
-    """Turn the command line's inputs into a :class:`Recording`.
+def resolve_inputs(inputs: Sequence[str | Path], fps: float | None = None) -> Demo:
+    """Turn the command line's inputs into a :class:`foldlab.data.Demo`, by the rules of DATA.md.
 
-    One folder holding videos or frame folders is a demo folder (DATA.md); otherwise each input is one
-    camera (a video file or a folder of frames). Cameras whose lengths differ are trimmed to the shortest.
+    One folder holding videos or frame folders is a demo folder, read by :func:`foldlab.data.read_demo_folder`
+    (its ``progress.csv`` and ``meta.json`` included); otherwise each input is one camera (a video file or a
+    folder of frames). Either way, cameras that differ by a frame or two are trimmed with a warning, a larger
+    gap is an error, and the frame rate comes from ``meta.json``, the video container or ``fps``, else an error.
     """
-    from foldlab.data.layout import (
-        FRAME_EXTENSIONS,
-        VIDEO_EXTENSIONS,
-        DatasetError,
-        count_frames,
-        frame_files,
-    )
-
     paths = [Path(p).expanduser() for p in inputs]
     if not paths:
         raise FoldlabError("no input: give one video per camera, or a demo folder")
     for p in paths:
         if not p.exists():
             raise FileNotFoundError(f"{p}: no such video, frame folder or demo folder")
-    progress = None
-    demo_dir: Path | None = None
     if len(paths) == 1 and paths[0].is_dir() and not frame_files(paths[0]):
-        demo_dir = paths[0]
-        sources = {}
-        for child in sorted(demo_dir.iterdir()):
-            if child.is_file() and child.suffix.lower() in VIDEO_EXTENSIONS:
-                sources[child.stem] = child
-            elif child.is_dir() and frame_files(child):
-                sources[child.name] = child
-        if not sources:
-            raise DatasetError(
-                f"{demo_dir}: a demo folder needs one video ({', '.join(VIDEO_EXTENSIONS)}) or frame folder "
-                f"({', '.join(FRAME_EXTENSIONS)} files) per camera; found none"
-            )
-        name = demo_dir.name
-    else:
-        sources = {}
-        for p in paths:
-            key = p.stem if p.is_file() else p.name
-            if key in sources:
-                key = f"{key}_{len(sources)}"
-            sources[key] = p
-        name = paths[0].stem if len(paths) == 1 else "_".join(p.stem for p in paths[:3])
-    counts = {cam: count_frames(src) for cam, src in sources.items()}
-    for cam, n in counts.items():
+        return read_demo_folder(paths[0], fps=fps)
+    sources: dict[str, Path] = {}
+    for p in paths:
+        key = p.stem if p.is_file() else p.name
+        if key in sources:
+            key = f"{key}_{len(sources)}"
+        sources[key] = p
+    name = paths[0].stem if len(paths) == 1 else "_".join(p.stem for p in paths[:3])
+    return _read_camera_files(name, sources, fps)
+
+
+def _read_camera_files(name: str, sources: dict[str, Path], fps: float | None) -> Demo:
+    """A recording given as one file per camera: the demo-folder rules without meta.json or progress.csv."""
+    probes = {c: (len(frame_files(p)), None) if p.is_dir() else probe_video(p) for c, p in sources.items()}
+    for cam, (n, _) in probes.items():
         if n == 0:
             raise DatasetError(f"{sources[cam]}: no frames could be decoded (empty or unreadable video)")
-    n = min(counts.values())
-    if max(counts.values()) != n:
-        warnings.warn(f"cameras differ in length ({counts}); trimmed to {n} frames", stacklevel=2)
-    rate = fps or _fps_of(demo_dir, sources) or 10.0
-    if demo_dir is not None and (demo_dir / "progress.csv").is_file():
-        from foldlab.data.layout import read_progress
-
-        try:
-            progress, _ = read_progress(demo_dir / "progress.csv", n, max(counts.values()))
-        except DatasetError as exc:
-            warnings.warn(f"progress.csv ignored: {exc}", stacklevel=2)
-    return Recording(name, sources, n, rate, progress)
-
-
-def _fps_of(demo_dir: Path | None, sources: dict[str, Path]) -> float | None:
-    import json
-
-    import cv2
-
-    if demo_dir is not None and (demo_dir / "meta.json").is_file():
-        try:
-            fps = json.loads((demo_dir / "meta.json").read_text()).get("fps")
-            if fps:
-                return float(fps)
-        except (ValueError, AttributeError):
-            pass
-    for src in sources.values():
-        if src.is_file():
-            cap = cv2.VideoCapture(str(src))
-            fps = cap.get(cv2.CAP_PROP_FPS)
-            cap.release()
-            if math.isfinite(fps) and 0 < fps <= 1000:
-                return float(fps)
-    return None
+    first = next(iter(sources.values()))
+    num_frames = common_length(first.parent, {c: n for c, (n, _) in probes.items()})
+    rates = sorted({r for _, r in probes.values() if r is not None})
+    rate = rates[0] if rates else fps
+    if rate is None:
+        raise DatasetError(f"{', '.join(map(str, sources.values()))}: frame rate unknown (no rate in a video "
+                           "container); pass --fps")
+    return Demo(id=name, path=first.parent, cameras=dict(sources), num_frames=num_frames, fps=float(rate),
+                meta={}, progress=None, phase=None)
 
 
 def progress_of(
-    session: Any,
-    recording: Recording,
+    session: Session,
+    recording: Demo,
     out: str | Path,
     *,
     n_points: int = 5,
     video_out: str | Path | None = None,
 ) -> ProgressResult:
-    """Score ``recording`` with ``session`` (:func:`foldlab.tools.open_session`); write
+    """Score ``recording`` with ``session`` (:func:`foldlab.session.open_session`); write
     ``<name>_progress.csv``, ``<name>_progress.png`` and, with ``video_out``, the annotated video."""
-    from foldlab.data import read_frames
     from foldlab.evaluate.plots import choose_points, plot_progress
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    size = session.embedder.image_size
-    frames = np.stack([read_frames(src, size, num_frames=recording.num_frames) for src in recording.sources.values()])
-    emb = session.embedder.embed_frames(frames)
-    pred = np.asarray(session.estimator.score(emb), dtype=np.float64)
+    frames = read_demo_frames(recording, size=session.embedder.image_size)
+    pred = session.score_frames(frames)
     T, fps = recording.num_frames, recording.fps
-    files: dict[str, Path] = {}
-
-    csv_path = out / f"{recording.name}_progress.csv"
-    with open(csv_path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["frame", "time_s", "progress"] + (["true_progress"] if recording.progress is not None else []))
-        for t in range(T):
-            row = [t, f"{t / fps:.4f}", f"{pred[t]:.6f}"]
-            if recording.progress is not None:
-                row.append(f"{recording.progress[t]:.6f}")
-            w.writerow(row)
-    files["csv"] = csv_path
-
+    files: dict[str, Path] = {"csv": _write_csv(out / f"{recording.id}_progress.csv", pred, recording)}
     points = choose_points(pred, n_points, mode="changes")
-    first = next(iter(recording.sources.values()))
+    first = next(iter(recording.cameras.values()))
     thumbs = read_frames(first, indices=points)
     shown = np.zeros((T, *thumbs.shape[1:]), np.uint8)
     shown[points] = thumbs
     files["plot"] = plot_progress(
-        out / f"{recording.name}_progress.png", pred, recording.progress, frames=shown, points=points, fps=fps,
-        title=f"{recording.name}: progress (frames at the biggest changes)",
+        out / f"{recording.id}_progress.png", pred, recording.progress, frames=shown, points=points, fps=fps,
+        title=f"{recording.id}: progress (frames at the biggest changes)",
     )
     if video_out is not None:
-        files["video"] = write_progress_video(video_out, list(recording.sources.values()), pred, fps, T)
-    return ProgressResult(pred, fps, files, list(recording.sources))
+        files["video"] = write_progress_video(video_out, list(recording.cameras.values()), pred, fps, T)
+    return ProgressResult(pred, fps, files, list(recording.cameras))
+
+
+def _write_csv(path: Path, pred: np.ndarray, recording: Demo) -> Path:
+    truth = recording.progress
+    with atomic_open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["frame", "time_s", "progress"] + (["true_progress"] if truth is not None else []))
+        for t in range(recording.num_frames):
+            row = [t, f"{t / recording.fps:.4f}", f"{pred[t]:.6f}"]
+            if truth is not None:
+                row.append(f"{truth[t]:.6f}")
+            w.writerow(row)
+    return path
 
 
 def draw_progress_bar(frame: np.ndarray, progress: float, label: str | None = None) -> np.ndarray:

@@ -23,7 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from foldlab.embed import CameraMismatchError, Embedder
 from foldlab.errors import FoldlabError
+from foldlab.progress import ProgressEstimator, ProgressStream
+from foldlab.session import ScoringOptions, open_session
 
 __all__ = ["ProgressReward", "ProgressRewardWrapper", "make_wrapper_class"]  # noqa: F822 - lazy, see __getattr__
 
@@ -36,20 +39,20 @@ class ProgressReward:
     Args:
         ckpt: a checkpoint path; experts come from ``data`` (default: the training dataset it records).
         embedder, estimator: instead of ``ckpt``, an :class:`foldlab.embed.Embedder` and a built
-            :class:`foldlab.progress.ProgressEstimator` (e.g. from :func:`foldlab.tools.open_session`).
+            :class:`foldlab.progress.ProgressEstimator` (e.g. a :class:`foldlab.session.Session`'s).
         mode: ``"delta"`` (progress gained since the last step) or ``"absolute"`` (progress now).
         scale: multiplies the reward.
         camera_names: the training cameras the observations show, in order (default: all of them).
-        data, experts_file, device, cache_dir: as for ``foldlab progress``.
-        **options: :class:`foldlab.evaluate.harness.EvalOptions` fields (aligner, fusion, max_step, ...).
+        data, experts_file, device, cache_dir, trust: as for :func:`foldlab.session.open_session`.
+        **options: :class:`foldlab.session.ScoringOptions` fields (aligner, fusion, max_step, ...).
     """
 
     def __init__(
         self,
         ckpt: str | Path | None = None,
         *,
-        embedder: Any = None,
-        estimator: Any = None,
+        embedder: Embedder | None = None,
+        estimator: ProgressEstimator | None = None,
         mode: str = "delta",
         scale: float = 1.0,
         camera_names: Sequence[str] | None = None,
@@ -57,6 +60,7 @@ class ProgressReward:
         experts_file: str | Path | None = None,
         device: str = "cpu",
         cache_dir: str | Path | None = None,
+        trust: bool | None = None,
         **options: Any,
     ) -> None:
         if mode not in MODES:
@@ -64,12 +68,10 @@ class ProgressReward:
         if ckpt is not None:
             if embedder is not None or estimator is not None:
                 raise FoldlabError("ProgressReward: give either ckpt, or embedder and estimator, not both")
-            from foldlab.evaluate.harness import EvalOptions
-            from foldlab.tools import open_session
-
             session = open_session(
                 ckpt, data=data, experts_file=experts_file, camera_names=camera_names, device=device,
-                cache_dir=cache_dir, options=EvalOptions(**options), progress_bar=False,
+                cache_dir=cache_dir, options=ScoringOptions.from_mapping(options), progress_bar=False,
+                trust=trust,
             )
             embedder, estimator = session.embedder, session.estimator
             self.cameras: list[str] | None = session.cameras
@@ -83,7 +85,7 @@ class ProgressReward:
         self.scale = float(scale)
         self.progress: float = math.nan
         self.steps = 0
-        self._stream: Any = None
+        self._stream: ProgressStream = self.estimator.stream()
         self.reset()
 
     def reset(self) -> None:
@@ -111,8 +113,6 @@ class ProgressReward:
                 raise FoldlabError(f"ProgressReward: each camera image must be (H, W, 3) uint8 RGB; got "
                                    f"{v.shape} {v.dtype}")
         if self.cameras is not None and len(views) != len(self.cameras):
-            from foldlab.embed import CameraMismatchError
-
             raise CameraMismatchError(f"observation has {len(views)} camera image(s), the reward expects "
                                       f"{len(self.cameras)} ({', '.join(self.cameras)})")
         shape = views[0].shape

@@ -1,0 +1,155 @@
+"""Command-line options that foldlab's tool subcommands share, so the same thing has the same flag everywhere.
+
+- the model and its experts: ``--ckpt``, ``--data``, ``--experts``, ``--device``, ``--cache-dir``, ``--threads``,
+  ``--trust-checkpoint`` (:func:`add_model_options`);
+- progress estimation: ``--aligner``, ``--max-step``, ``--fusion``, ``--camera-fusion``, ``--coordinate``, each
+  help listing every registered choice, plugins' included (:func:`add_scoring_options`);
+- the inputs' cameras: ``--camera-names`` and ``--fps`` (:func:`add_input_options`);
+- outputs: ``--out DIR`` (the output folder) and ``--json [FILE]`` (the result as JSON, on stdout without FILE)
+  (:func:`add_output_options`).
+
+Nothing below ``foldlab/commands/`` imports this module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import Any
+
+from foldlab.errors import FoldlabError
+
+__all__ = [
+    "add_input_options",
+    "add_model_options",
+    "add_output_options",
+    "add_scoring_options",
+    "apply_threads",
+    "guarded",
+    "options_from_args",
+    "registry_spec",
+    "trust_of",
+    "write_json",
+]
+
+
+def registry_spec(text: str) -> str | dict[str, Any]:
+    """A registry spec from the command line: a name, or a YAML/JSON mapping like '{name: dtw, max_step: 3}'."""
+    text = text.strip()
+    if text.startswith("{"):
+        import yaml
+
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise argparse.ArgumentTypeError(f"cannot parse {text!r} as a mapping: {exc}") from exc
+        if not isinstance(value, dict):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a mapping")
+        return value
+    return text
+
+
+def add_model_options(parser: argparse.ArgumentParser, *, ckpt_required: bool = True,
+                      threads: int | None = None) -> None:
+    """Options every tool that loads a checkpoint shares (checkpoint, dataset of experts, device, cache)."""
+    parser.add_argument("--ckpt", required=ckpt_required, metavar="CKPT",
+                        help="checkpoint (.ckpt) written by foldlab fit")
+    parser.add_argument("--data", metavar="DIR",
+                        help="dataset (DATA.md layout); default: the one the checkpoint was trained on")
+    parser.add_argument("--experts", metavar="FILE",
+                        help="expert ids, one per line (default: the dataset's experts.txt or the drawn ones)")
+    parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
+    parser.add_argument("--cache-dir", metavar="DIR",
+                        help="embedding cache root (default: $FOLDLAB_CACHE or ~/.cache/foldlab)")
+    parser.add_argument("--threads", type=int, default=threads, metavar="N",
+                        help="torch CPU threads" + (f" (default: {threads})" if threads else " (default: torch's)"))
+    parser.add_argument("--trust-checkpoint", action="store_true",
+                        help="allow a checkpoint whose pickle holds more than tensors and plain containers "
+                             "(it can run code on load: only for files you trust; or FOLDLAB_TRUST_CHECKPOINTS=1)")
+
+
+def add_input_options(parser: argparse.ArgumentParser, *, what: str = "inputs") -> None:
+    """``--camera-names`` (which training cameras the inputs are) and ``--fps`` (when a video states none)."""
+    parser.add_argument("--camera-names", nargs="+", metavar="CAM",
+                        help=f"the training cameras the {what} show, in order (to use fewer cameras than trained)")
+    parser.add_argument("--fps", type=float, help=f"frame rate of the {what} when they do not state one")
+
+
+def add_output_options(parser: argparse.ArgumentParser, *, out_default: str | None,
+                       out_help: str, json_help: str) -> None:
+    """``--out DIR`` (the output folder) and ``--json [FILE]`` (the result as JSON; stdout without FILE)."""
+    default = f" (default: {out_default})" if out_default else ""
+    parser.add_argument("--out", default=out_default, metavar="DIR", help=f"{out_help}{default}")
+    parser.add_argument("--json", nargs="?", const="-", default=None, metavar="FILE",
+                        help=f"{json_help}, as JSON to FILE (to stdout without FILE)")
+
+
+def _choices(registry: Any) -> str:
+    return ", ".join(registry.list())
+
+
+def add_scoring_options(parser: argparse.ArgumentParser) -> None:
+    """Options of the progress estimator: aligner, its bounded step, fusion, camera fusion, coordinate."""
+    from foldlab.coordinates import COORDINATES
+    from foldlab.fusion.cameras import CAMERA_FUSIONS
+    from foldlab.registry import ALIGNERS, FUSIONS
+
+    g = parser.add_argument_group("progress estimation")
+    g.add_argument("--aligner", type=registry_spec, default="progress_dtw",
+                   help=f"aligner: {_choices(ALIGNERS)}; a name or a mapping such as '{{name: dtw, "
+                        "step_pattern: symmetric2}' (default: progress_dtw, the paper's)")
+    g.add_argument("--max-step", type=int, metavar="N", help="the aligner's bounded step in expert frames (paper: 10)")
+    g.add_argument("--fusion", type=registry_spec, default="paper",
+                   help=f"expert fusion: {_choices(FUSIONS)}; a name or a mapping (default: paper)")
+    g.add_argument("--camera-fusion", default="mean",
+                   help=f"multi-camera fusion: {', '.join(CAMERA_FUSIONS)} (default: mean)")
+    g.add_argument("--coordinate", default="time",
+                   help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; time is the "
+                        "paper's, the default), or expert_labels (the experts' own progress.csv)")
+
+
+def options_from_args(args: argparse.Namespace, cls: type | None = None, **extra: Any) -> Any:
+    """The scoring options (a :class:`foldlab.session.ScoringOptions`, or ``cls``) the command line gives."""
+    from foldlab.session import ScoringOptions
+
+    cls = cls or ScoringOptions
+    return cls(aligner=args.aligner, fusion=args.fusion, max_step=args.max_step, cameras=args.camera_fusion,
+               coordinate=args.coordinate, **extra)
+
+
+def apply_threads(args: argparse.Namespace) -> None:
+    """``--threads``: on a shared or small CPU, fewer threads than cores often means lower latency."""
+    if getattr(args, "threads", None):
+        import torch
+
+        torch.set_num_threads(int(args.threads))
+
+
+def trust_of(args: argparse.Namespace) -> bool | None:
+    """``--trust-checkpoint`` as the session's ``trust`` (None: FOLDLAB_TRUST_CHECKPOINTS decides)."""
+    return True if getattr(args, "trust_checkpoint", False) else None
+
+
+def write_json(value: Any, target: str | None) -> None:
+    """``--json``: ``value`` (made strict JSON) to stdout (``-``) or written atomically to the file ``target``."""
+    import json
+
+    from foldlab.atomic import atomic_write_text
+    from foldlab.outputs import jsonable
+
+    text = json.dumps(jsonable(value), indent=2)
+    if target in (None, "-"):
+        print(text)
+    else:
+        atomic_write_text(target, text + "\n")
+
+
+def guarded(command: str, fn: Callable[[], int]) -> int:
+    """Run ``fn``; a user's mistake (bad file, camera count, option) is one line on stderr and status 2."""
+    try:
+        return fn()
+    except (FoldlabError, FileNotFoundError) as exc:
+        # One line naming the file/value; the CLI's own handler would give the same for FoldlabError.
+        print(f"foldlab {command}: error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,69 @@
+"""The embedding metrics of an evaluation: TCC's ``align_kendall`` / ``cycle_consistency`` on the test demos'
+embeddings, and the linear probes ``probe_r2`` / ``phase_acc`` fitted on a sample of labelled train demos."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from foldlab.data import Demo, DemoIndex
+from foldlab.embed import Embedder
+from foldlab.evaluate import metrics as M
+from foldlab.evaluate.options import EvalOptions
+from foldlab.outputs import progress_bar
+
+__all__ = ["embedding_metrics"]
+
+
+def _per_camera(embs: Sequence[np.ndarray], fn: Any, options: EvalOptions) -> float:
+    # TCC aligns single views: each camera on its own, then the mean over cameras.
+    return float(np.nanmean([fn([e[v] for e in embs], options.pairs, options.seed) for v in range(embs[0].shape[0])]))
+
+
+def _samples(demos: Sequence[Demo], table: Mapping[str, np.ndarray], labels: str) -> tuple[np.ndarray, np.ndarray]:
+    # Every camera's frames are samples with the demo's labels (its progress or its phases).
+    x = np.concatenate([table[d.id].reshape(-1, table[d.id].shape[-1]) for d in demos])
+    y = np.concatenate([np.tile(np.asarray(getattr(d, labels)), table[d.id].shape[0]) for d in demos])
+    return x, y
+
+
+def embedding_metrics(
+    embedder: Embedder, index: DemoIndex, demos: Sequence[Demo], embeddings: Mapping[str, np.ndarray],
+    options: EvalOptions, notes: list[str],
+) -> dict[str, Any]:
+    """The embedding metrics that the data allows; what is switched off is said in ``notes``."""
+    embs = [embeddings[d.id] for d in demos]
+    out: dict[str, Any] = {}
+    if len(embs) >= 2:
+        out["align_kendall"] = _per_camera(embs, M.align_kendall_pairs, options)
+        out["cycle_consistency"] = _per_camera(embs, M.cycle_consistency_pairs, options)
+    else:
+        notes.append("align_kendall and cycle_consistency need at least two demos; off")
+    test_labelled = [d for d in demos if d.progress is not None]
+    train = [d for d in index.split("train") if d.progress is not None]
+    if options.probe_demos <= 0:
+        notes.append("probe_r2 and phase_acc off (probe_demos=0)")
+        return out
+    if not test_labelled or not train:
+        notes.append("probe_r2 off: needs progress.csv on train and test demos")
+        return out
+    rng = np.random.default_rng(options.seed)
+    if len(train) > options.probe_demos:
+        train = [train[i] for i in sorted(rng.choice(len(train), options.probe_demos, replace=False))]
+    bar = progress_bar(train, "embed probe demos", len(train), options.progress_bar)
+    train_embs = {d.id: embedder.embed_demo(d) for d in bar}
+    xtr, ytr = _samples(train, train_embs, "progress")
+    xte, yte = _samples(test_labelled, embeddings, "progress")
+    out["probe_r2"] = M.probe_r2(xtr, ytr, xte, yte)
+    out["probe_demos"] = len(train)
+    train_ph = [d for d in train if d.phase is not None]
+    test_ph = [d for d in test_labelled if d.phase is not None]
+    if train_ph and test_ph:
+        xtr, ltr = _samples(train_ph, train_embs, "phase")
+        xte, lte = _samples(test_ph, embeddings, "phase")
+        out["phase_acc"] = M.phase_acc(xtr, ltr, xte, lte, seed=options.seed)
+    else:
+        notes.append("phase_acc off: no sub-step labels (progress.csv has no phase column)")
+    return out
