@@ -25,7 +25,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from foldlab.data.demo import DatasetError, Demo, DemoIndex
-from foldlab.data.frames import frame_files, iter_frames
+from foldlab.data.frames import hash_demo_sources, iter_frames
 from foldlab.errors import FoldlabError
 
 __all__ = ["FrameCache", "default_cache_dir"]
@@ -87,16 +87,7 @@ class FrameCache:
         if demo_id not in self._keys:
             demo = self._demo(demo_id)
             h = hashlib.sha256(f"v{CACHE_VERSION}|{self.size}|{demo.num_frames}".encode())
-            for cam in self.index.cameras:
-                src = demo.cameras[cam]
-                files = frame_files(src) if src.is_dir() else [src]
-                h.update(f"|{cam}".encode())
-                for f in files:
-                    try:
-                        st = f.stat()
-                    except OSError as e:
-                        raise DatasetError(f"{f}: cannot stat ({e})") from e
-                    h.update(f"|{f.resolve()}|{st.st_size}|{st.st_mtime_ns}".encode())
+            hash_demo_sources(h, demo, self.index.cameras)
             self._keys[demo_id] = h.hexdigest()[:20]
         return self._keys[demo_id]
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Protocol
 
 import cv2
 import numpy as np
@@ -16,7 +17,15 @@ import numpy as np
 from foldlab.data.demo import DatasetError, Demo
 from foldlab.data.format import is_frame_file
 
-__all__ = ["count_frames", "frame_files", "iter_frames", "probe_video", "read_demo_frames", "read_frames"]
+__all__ = [
+    "count_frames",
+    "frame_files",
+    "hash_demo_sources",
+    "iter_frames",
+    "probe_video",
+    "read_demo_frames",
+    "read_frames",
+]
 
 # Decoding forward is cheaper than a seek for gaps up to this many frames.
 _SEEK_AFTER = 8
@@ -192,3 +201,27 @@ def read_demo_frames(
     ``cameras``)."""
     names = list(cameras) if cameras is not None else list(demo.cameras)
     return np.stack([read_frames(demo.cameras[c], size, num_frames=demo.num_frames) for c in names])
+
+
+class Hasher(Protocol):
+    """What :func:`hash_demo_sources` needs of a hash: a :mod:`hashlib` object."""
+
+    def update(self, data: bytes, /) -> None: ...
+
+
+def hash_demo_sources(h: Hasher, demo: Demo, cameras: Sequence[str] | None = None) -> None:
+    """Feed ``h`` (a :mod:`hashlib` object) the identity of the demo's source files: per camera (in
+    ``cameras`` or ``demo.cameras`` order) its name, then every file's resolved path, size and mtime_ns.
+
+    Caches key their files on it, so a changed video or frame gives a new key.
+    """
+    for cam in cameras if cameras is not None else demo.cameras:
+        src = Path(demo.cameras[cam])
+        files = frame_files(src) if src.is_dir() else [src]
+        h.update(f"|{cam}".encode())
+        for f in files:
+            try:
+                st = f.stat()
+            except OSError as e:
+                raise DatasetError(f"{f}: cannot stat ({e})") from e
+            h.update(f"|{f.resolve()}|{st.st_size}|{st.st_mtime_ns}".encode())
