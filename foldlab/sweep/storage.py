@@ -88,14 +88,14 @@ def open_storage(url: str) -> Any:
         engine_kwargs = {"connect_args": {"timeout": 60, "isolation_level": None}}
     for attempt in range(_OPEN_ATTEMPTS):
         try:
-            storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs)
+            storage = optuna.storages.RDBStorage(_installed_driver(url), engine_kwargs=engine_kwargs)
             if url.startswith("sqlite:"):
                 _begin_immediate(storage.engine)
             return storage
         except ImportError as exc:  # a database driver that is not installed (psycopg2, pymysql)
             raise SweepError(
                 f"storage {_shown(url)!r}: its database driver is missing ({exc}); pip install it "
-                "(psycopg2-binary for postgresql://, pymysql for mysql+pymysql://)"
+                "(psycopg2-binary or psycopg for postgresql://, pymysql for mysql+pymysql://)"
             ) from exc
         except (
             Exception
@@ -112,6 +112,20 @@ def open_storage(url: str) -> Any:
                 f"storage {_shown(url)!r}: cannot open it ({type(exc).__name__}: {_one_line(exc)})"
             ) from exc
     raise AssertionError("unreachable")
+
+
+def _installed_driver(url: str) -> str:
+    """A bare ``postgresql://`` URL with the PostgreSQL driver that is installed.
+
+    SQLAlchemy 2.1 reads a bare ``postgresql://`` as psycopg 3; where only psycopg2 is installed (the
+    ``postgres`` extra), use it rather than fail on the missing one.
+    """
+    import importlib.util
+
+    if url.startswith("postgresql://") and importlib.util.find_spec("psycopg") is None:
+        if importlib.util.find_spec("psycopg2") is not None:
+            return "postgresql+psycopg2://" + url[len("postgresql://") :]
+    return url
 
 
 def _shown(url: str) -> str:
