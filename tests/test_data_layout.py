@@ -17,9 +17,9 @@ from foldlab.data import (
     DatasetWarning,
     count_frames,
     load_dataset,
-    read_camera_files,
     read_demo_folder,
     read_frames,
+    read_recording,
     write_experts,
 )
 from foldlab.data.folding import NO_PHASE, phases_from_changes
@@ -205,22 +205,22 @@ def test_read_demo_folder_fps_order_and_missing_rate(tmp_path: Path) -> None:
         read_demo_folder(tmp_path / "bare")
 
 
-def test_read_camera_files_applies_the_same_rules(data: Path, tmp_path: Path) -> None:
+def test_read_recording_one_file_per_camera_applies_the_same_rules(data: Path, tmp_path: Path) -> None:
     d = data / "demo_003"
     write_video(d / "cam2.mp4", [tiny_frame(t, 2, 32, 3) for t in range(22)], fps=15)
     with pytest.warns(DatasetWarning) as caught:
-        demo = read_camera_files({"top": d / "cam2.mp4", "side": d / "cam0.mp4"}, fps=99)
+        demo = read_recording({"top": d / "cam2.mp4", "side": d / "cam0.mp4"}, fps=99)
     messages = " | ".join(str(w.message) for w in caught)
     assert "trimmed to 20" in messages and "different frame rates" in messages
     assert list(demo.cameras) == ["top", "side"] and demo.num_frames == 20 and demo.id == "cam2"
     assert demo.fps == 10.0 and demo.progress is None  # the lowest container rate, before the argument
     root = write_tiny_dataset(tmp_path / "f", n_demos=1, num_frames=5, ext="png", meta=False, progress=False)
     with pytest.raises(DatasetError, match=r"cam0.*frame rate unknown"):
-        read_camera_files({"a": root / "demo_000" / "cam0"})
-    assert read_camera_files({"a": root / "demo_000" / "cam0"}, name="x", fps=4).fps == 4.0
+        read_recording({"a": root / "demo_000" / "cam0"})
+    assert read_recording({"a": root / "demo_000" / "cam0"}, name="x", fps=4).fps == 4.0
     write_video(d / "cam1.mp4", [tiny_frame(t, 1) for t in range(9)])
     with pytest.raises(DatasetError, match=r"cam1=9"):
-        read_camera_files({"cam0": d / "cam0.mp4", "cam1": d / "cam1.mp4"})
+        read_recording({"cam0": d / "cam0.mp4", "cam1": d / "cam1.mp4"})
 
 
 # ------------------------------------------------------------------------------------------ bad inputs

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from foldlab.data.cache import FrameCache, default_cache_dir
 from foldlab.data.dataset import LAYOUTS, load_dataset
 from foldlab.data.demo import DatasetError, DatasetWarning, Demo, DemoIndex
-from foldlab.data.demo_folder import read_camera_files, read_demo_folder
+from foldlab.data.demo_folder import read_demo_folder, read_recording
 from foldlab.data.format import FRAME_EXTENSIONS, VIDEO_EXTENSIONS, read_id_list, read_progress
 from foldlab.data.frames import count_frames, frame_files, iter_frames, read_demo_frames, read_frames
 from foldlab.data.splits import write_experts, write_splits
@@ -40,12 +40,12 @@ __all__ = [
     "frame_files",
     "iter_frames",
     "load_dataset",
-    "read_camera_files",
     "read_demo_folder",
     "read_demo_frames",
     "read_frames",
     "read_id_list",
     "read_progress",
+    "read_recording",
     "write_experts",
     "write_splits",
 ]

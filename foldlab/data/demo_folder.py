@@ -19,7 +19,7 @@ from foldlab.data.demo import DatasetError, DatasetWarning, Demo
 from foldlab.data.format import META_FILE, PROGRESS_FILE, VIDEO_EXTENSIONS, read_json_object, read_progress
 from foldlab.data.frames import frame_files, probe_video
 
-__all__ = ["find_cameras", "read_camera_files", "read_demo_folder", "read_demo_folders"]
+__all__ = ["find_cameras", "read_demo_folder", "read_demo_folders", "read_recording"]
 
 
 def find_cameras(demo_dir: Path) -> dict[str, Path]:
@@ -136,7 +136,7 @@ def read_demo_folder(path: str | Path, *, fps: float | None = None) -> Demo:
     return _read_demo(demo_dir, cams, sorted(cams), fps)
 
 
-def read_camera_files(
+def read_recording(
     sources: Mapping[str, str | Path], *, name: str | None = None, fps: float | None = None
 ) -> Demo:
     """A recording given as one video file or frame folder per camera (``{camera: path}``, kept in that
