@@ -75,6 +75,7 @@ def _cli_class() -> type:
 
 
 def _cli_kwargs() -> dict[str, Any]:
+    from foldlab.callbacks import CheckpointHousekeeping
     from foldlab.data.datamodule import FoldDataModule
     from foldlab.models.tcn import TCNModule
 
@@ -82,6 +83,8 @@ def _cli_kwargs() -> dict[str, Any]:
         model_class=TCNModule,
         datamodule_class=FoldDataModule,
         save_config_kwargs={"overwrite": True},
+        # appended to the config's callbacks: no orphan best checkpoint on resume, last.ckpt at the end
+        trainer_defaults={"callbacks": [CheckpointHousekeeping()]},
     )
 
 

@@ -14,6 +14,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import lightning as L
 import pytest
 import torch
 import yaml
@@ -207,3 +208,44 @@ def test_plugin_backbone_checkpoint_runs_every_tool_from_another_folder(tmp_path
     for command in ("evaluate", "progress", "monitor"):
         assert f"EXIT {command} 0" in tools.stdout, tools.stderr[-3000:]
     assert (elsewhere / "eval" / "metrics.json").is_file() and (elsewhere / "monitor.csv").is_file()
+
+
+class SimulatedKill(Exception):
+    """Raised by :class:`KillAt`: the process 'dies' here (no end-of-training hooks run)."""
+
+
+class KillAt(L.Callback):
+    """Stop a run dead before training step ``step`` (a kill, as far as the checkpoint folder can tell)."""
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if trainer.global_step == self.step:
+            raise SimulatedKill(f"killed at step {self.step}")
+
+
+def test_resume_leaves_one_best_checkpoint_and_writes_last_at_the_end(tmp_path, tiny_dataset):
+    """Issue 13.3: last.ckpt at step 2 is written before step 2's validation saves best-step=2, then the run
+    dies at step 3; resumed with --ckpt_path last it must end with save_top_k=1 best file (not two), and
+    last.ckpt at the final step 5 (every_n_train_steps=2 alone would leave it at step 4)."""
+    from foldlab.cli import main
+
+    config = _config(tmp_path, tiny_dataset, max_steps=5, val_check_interval=2, every_n_train_steps=2,
+                     evaluate_after_fit=False)
+    cfg = yaml.safe_load(config.read_text())
+    cfg["trainer"]["logger"] = False
+    cfg["trainer"]["callbacks"][0]["init_args"].update(monitor="val/loss", mode="min")
+    config.write_text(yaml.safe_dump(cfg))
+    killing = tmp_path / "killing.yaml"
+    cfg["trainer"]["callbacks"].append({"class_path": "test_end_to_end.KillAt", "init_args": {"step": 3}})
+    killing.write_text(yaml.safe_dump(cfg))
+    ckpts = tmp_path / "runs" / "checkpoints"
+    with pytest.raises(SimulatedKill):
+        main(["fit", "--config", str(killing)])
+    assert [p.name for p in ckpts.glob("best-*.ckpt")] == ["best-step=2.ckpt"]
+    assert torch.load(ckpts / "last.ckpt", map_location="cpu", weights_only=True)["global_step"] == 2
+
+    assert main(["fit", "--config", str(config), "--ckpt_path", "last"]) == 0
+    assert len(list(ckpts.glob("best-*.ckpt"))) == 1, sorted(p.name for p in ckpts.iterdir())
+    assert torch.load(ckpts / "last.ckpt", map_location="cpu", weights_only=True)["global_step"] == 5

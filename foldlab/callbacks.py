@@ -1,0 +1,78 @@
+"""Checkpoint housekeeping that Lightning's ``ModelCheckpoint`` leaves to the user, added to every foldlab run.
+
+* **No orphan best checkpoint on resume.** ``last.ckpt`` at step 100 is written before that step's
+  validation saves ``best-step=100.ckpt``, so a run killed later and resumed with ``--ckpt_path last``
+  restores a best-checkpoint state that does not know that file, and ``save_top_k: 1`` ends with two.
+  On resume, each monitoring ``ModelCheckpoint`` takes back the files in its folder that it wrote itself
+  (each checkpoint records its own score in that callback's state) and keeps its top k.
+* **``last.ckpt`` at the end of training.** With ``every_n_train_steps: 100`` and ``save_last: true`` a run
+  ending at step 250 kept ``last.ckpt`` at step 200; it is written again at the end.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+
+__all__ = ["CheckpointHousekeeping"]
+
+
+class CheckpointHousekeeping(L.Callback):
+    """See the module docstring; rank 0 alone touches files."""
+
+    def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if trainer.ckpt_path is None or not trainer.is_global_zero:
+            return
+        for cb in trainer.checkpoint_callbacks:
+            if isinstance(cb, ModelCheckpoint) and cb.monitor and cb.save_top_k != 0 and cb.dirpath:
+                _adopt_own_files(trainer, cb)
+
+    def on_train_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        for cb in trainer.checkpoint_callbacks:
+            if isinstance(cb, ModelCheckpoint) and cb.save_last and cb._last_global_step_saved != trainer.global_step:
+                cb._save_last_checkpoint(trainer, cb._monitor_candidates(trainer))
+
+
+def _adopt_own_files(trainer: L.Trainer, cb: ModelCheckpoint) -> None:
+    """Add to ``cb.best_k_models`` the checkpoints in its folder that it saved but does not remember."""
+    known = {str(Path(p).resolve()) for p in cb.best_k_models}
+    lasts = {str(Path(c.last_model_path).resolve()) for c in trainer.checkpoint_callbacks
+             if isinstance(c, ModelCheckpoint) and c.last_model_path}
+    for file in sorted(Path(cb.dirpath).glob(f"*{cb.FILE_EXTENSION}")):
+        path = str(file.resolve())
+        if path in known or path in lasts or file.name.startswith(cb.CHECKPOINT_NAME_LAST):
+            continue
+        score = _own_score(file, cb)
+        if score is not None:
+            cb.best_k_models[str(file)] = score
+    if not cb.best_k_models:
+        return
+    worst, best = (max, min) if cb.mode == "min" else (min, max)
+    k = cb.save_top_k if cb.save_top_k > 0 else len(cb.best_k_models)
+    while len(cb.best_k_models) > k:  # keep the top k now, as if the run had not been interrupted
+        drop = worst(cb.best_k_models, key=cb.best_k_models.get)
+        cb.best_k_models.pop(drop)
+        if drop != cb.best_model_path:
+            cb._remove_checkpoint(trainer, drop)
+    if len(cb.best_k_models) == k:
+        cb.kth_best_model_path = worst(cb.best_k_models, key=cb.best_k_models.get)
+        cb.kth_value = cb.best_k_models[cb.kth_best_model_path]
+    cb.best_model_path = best(cb.best_k_models, key=cb.best_k_models.get)
+    cb.best_model_score = cb.best_k_models[cb.best_model_path]
+
+
+def _own_score(file: Path, cb: ModelCheckpoint) -> Any:
+    """The score ``cb`` recorded for ``file`` inside ``file`` itself, or None if another callback wrote it."""
+    try:
+        ckpt = torch.load(file, map_location="cpu", weights_only=True, mmap=True)
+    except Exception:  # not a checkpoint this callback can read: leave it alone
+        return None
+    state = (ckpt.get("callbacks") or {}).get(cb.state_key) or {}
+    for path, score in (state.get("best_k_models") or {}).items():
+        if Path(path).resolve() == file.resolve():
+            return score
+    return None
