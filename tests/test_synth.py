@@ -1,10 +1,12 @@
-"""The synthetic folding-demo generator: ground truth agrees with what is drawn, layout, determinism, safety."""
+"""The synthetic folding-demo generator: ground truth agrees with what is drawn, layout, determinism, safety;
+the verdict rule of every case, on hand-made curves."""
 
 from __future__ import annotations
 
 import argparse
 import csv
 import json
+from dataclasses import fields
 from pathlib import Path
 
 import cv2
@@ -14,7 +16,9 @@ from scipy.stats import spearmanr
 
 from foldlab.data.synth import PRESETS, SCENARIOS, STEP_WEIGHTS, Preset, SynthError, generate
 from foldlab.data.synth import writer as synth_writer
+from foldlab.data.synth.looks import SHIFTED, TRAIN, Look
 from foldlab.data.synth.render import CAMERAS, make_scene, render_cameras, render_world
+from foldlab.data.synth.scenarios import TWO_STEP_WEIGHTS, is_off_track, off_track_mask, spans
 from foldlab.data.synth.writer import Job, build_demo
 
 # Small enough that a whole dataset (every scenario) renders in about a second.
@@ -159,7 +163,7 @@ def test_scenario_ground_truth() -> None:
             assert (np.diff(prog) >= -1e-9).all(), scenario
         hands = script.frames[0].hands
         assert hands.shape == ((4, 3) if scenario == "two_people" else (2, 3))
-    assert finals["fewer_folds"] < 0.7
+    assert finals["unfinished"] < 0.7
     assert finals["random_motion"] == 0.0
 
 
@@ -199,6 +203,201 @@ def test_tiny_and_other_shirts_differ_from_training_shirts() -> None:
     assert len(busy.info["distractors"]) >= 3
 
 
+def _prog(script) -> np.ndarray:
+    return np.array([st.progress for st in script.frames])
+
+
+def _off(script) -> np.ndarray:
+    return off_track_mask(script.info, len(script.frames))
+
+
+def test_empty_table_has_hands_and_nothing_else() -> None:
+    for variant in (0, 1):
+        scene, script, _ = _demo("empty_table", variant)
+        assert not _masks(scene, script).any()  # no cloth pixel in any frame
+        assert scene.info["shirt"] is None
+        assert set(_prog(script)) == {0.0}
+        assert _off(script).all()
+        hands = np.stack([st.hands[:, :2] for st in script.frames])
+        assert (np.linalg.norm(np.diff(hands, axis=0), axis=2).sum(axis=0) > 0.5 * scene.world).all()
+        # the drawn frames show the hands moving over the table
+        imgs = [render_world(scene, st, script.shoulders)[0] for st in script.frames[::5]]
+        assert max(np.abs(a.astype(int) - imgs[0]).mean() for a in imgs) > 1
+
+
+def test_diagonal_shirt_is_flattened_at_45_degrees() -> None:
+    for variant, sign in ((0, 1), (1, -1)):
+        scene, script, _ = _demo("diagonal", variant)
+        end = _phase_ends(script)["pick_flatten"]
+        angle = script.frames[end].pose[0]
+        assert abs(angle - sign * np.pi / 4) < 0.2, angle
+        prog = _prog(script)
+        assert prog[-1] == pytest.approx(1.0) and (np.diff(prog) >= -1e-9).all()
+        area = _masks(scene, script).sum(axis=(1, 2))
+        assert area[_phase_ends(script)["fold_middle"]] < 0.35 * area[end]
+
+
+def test_fold_redo_dips_and_recovers() -> None:
+    for variant, name in ((0, "fold_right"), (1, "fold_middle")):
+        scene, script, _ = _demo("fold_redo", variant)
+        prog = _prog(script)
+        undo = [t for t, st in enumerate(script.frames) if st.phase == f"unfold_{name}"]
+        assert undo
+        before, low = prog[undo[0] - 1], prog[undo[-1]]
+        assert before - low == pytest.approx(STEP_WEIGHTS[name])
+        assert prog[-1] == pytest.approx(1.0) and prog[undo[-1] :].max() == pytest.approx(1.0)
+        area = _masks(scene, script).sum(axis=(1, 2))
+        assert area[undo[-1]] > 1.15 * area[undo[0] - 1]  # undoing the fold spreads the cloth out again
+        off = _off(script)
+        assert off[undo].all() and off.sum() == len(undo)
+
+
+def test_flatten_long_strokes_change_nothing() -> None:
+    for variant in (0, 1):
+        scene, script, _ = _demo("flatten_long", variant)
+        flat = [t for t, st in enumerate(script.frames) if st.phase == "flatten"]
+        assert len(flat) >= 0.25 * len(script.frames)
+        masks = _masks(scene, script)
+        prog = _prog(script)
+        runs = spans([st.phase == "flatten" for st in script.frames])
+        assert len(runs) == 1 + variant
+        for run in runs:
+            ts = range(run["start"], run["end"] + 1)
+            assert len({prog[t] for t in ts}) == 1
+            assert all(np.array_equal(masks[t], masks[run["start"]]) for t in ts)
+        hands = np.stack([script.frames[t].hands[:, :2] for t in flat])
+        assert (np.linalg.norm(np.diff(hands, axis=0), axis=2).sum(axis=0) > 0.5 * scene.world).all()
+        assert prog[-1] == pytest.approx(1.0) and not _off(script).any()
+
+
+def test_other_method_folds_in_the_air() -> None:
+    for variant, air in ((0, ("fold_left", "fold_right")), (1, ("fold_left", "fold_right"))):
+        _, script, _ = _demo("other_method", variant)
+        phases = [st.phase for st in script.frames]
+        for name in air:
+            ts = [t for t, ph in enumerate(phases) if ph == f"air_{name}"]
+            assert max(script.frames[t].pose[3] for t in ts) > 1.12  # held up, nearer the cameras
+        assert "fold_middle" in phases
+        prog = _prog(script)
+        assert prog[-1] == pytest.approx(1.0) and (np.diff(prog) >= -1e-9).all()
+        off = _off(script)
+        assert off.any() and all(phases[t].startswith("air_") for t in np.flatnonzero(off))
+        order = [ph for ph in dict.fromkeys(phases) if "fold" in ph]
+        assert order[0] == ("air_fold_left" if variant == 0 else "fold_middle")
+
+
+def test_two_steps_ends_fully_folded() -> None:
+    for variant in (0, 1):
+        scene, script, _ = _demo("two_steps", variant)
+        assert script.weights == TWO_STEP_WEIGHTS and sum(script.weights.values()) == pytest.approx(1.0)
+        prog = _prog(script)
+        ends = _phase_ends(script)
+        assert prog[ends["fold_half"]] == pytest.approx(0.15 + 0.375)
+        assert prog[-1] == pytest.approx(1.0) and (np.diff(prog) >= -1e-9).all()
+        area = _masks(scene, script).sum(axis=(1, 2))
+        assert area[ends["fold_half"]] < 0.65 * area[ends["pick_flatten"]]
+        assert area[ends["fold_middle"]] < 0.65 * area[ends["fold_half"]]
+        assert not any(st.phase.startswith(("fold_left", "fold_right")) for st in script.frames)
+
+
+def test_quality_cases_disrupt_the_result() -> None:
+    final_area = {}
+    for scenario in ("nominal", "quality_small", "quality_large"):
+        for variant in (0, 1):
+            scene, script, _ = _demo(scenario, variant, index=3)
+            prog = _prog(script)
+            quality = script.info["quality"]
+            assert prog[-1] == pytest.approx(quality)
+            assert quality == {"nominal": 1.0, "quality_small": 0.95, "quality_large": 0.825}[scenario]
+            if scenario != "nominal":
+                step = script.info["disrupted"]["step"]
+                assert step == {("quality_small", 0): "fold_middle", ("quality_small", 1): "fold_left",
+                                ("quality_large", 0): "fold_left", ("quality_large", 1): "fold_middle"}[
+                    (scenario, variant)]
+            ends = _phase_ends(script)
+            last_fold = max(t for ph, t in ends.items() if ph.endswith("fold_middle"))
+            final_area[scenario, variant] = _masks(scene, script)[last_fold]
+            off = _off(script)
+            assert off.any() == (scenario == "quality_large")
+    for variant in (0, 1):
+        nominal = final_area["nominal", variant]
+        for scenario in ("quality_small", "quality_large"):
+            mask = final_area[scenario, variant]
+            iou = (mask & nominal).sum() / (mask | nominal).sum()
+            assert iou < (0.95 if scenario == "quality_small" else 0.8), (scenario, variant, iou)
+        assert final_area["quality_large", variant].sum() > 1.15 * nominal.sum()
+
+
+def test_unseen_location_is_never_drawn_in_training() -> None:
+    train = [make_scene(np.random.default_rng(i), "nominal", 48, 32) for i in range(30)]
+    unseen = [make_scene(np.random.default_rng(i), "unseen_location", 48, 32) for i in range(5)]
+    assert {s.info["table"] for s in train} == set(TRAIN.tables)
+    assert {s.info["table"] for s in unseen} == {"tiles"} and "tiles" not in TRAIN.tables
+    for s in train:
+        assert "cast_bgr" not in s.info["lighting"] and "lamp_strength" not in s.info["lighting"]
+        assert TRAIN.light[0] <= s.info["lighting"]["level"] <= TRAIN.light[1]
+    for s in unseen:
+        assert max(abs(c - 1.0) for c in s.info["lighting"]["cast_bgr"]) >= SHIFTED.cast[0]
+        assert s.info["lighting"]["level"] > TRAIN.light[1] and s.info["shirt"]["outline"] == "tee"
+
+
+def test_shifted_look_lies_outside_every_training_range() -> None:
+    for f in fields(Look):
+        a, b = getattr(TRAIN, f.name), getattr(SHIFTED, f.name)
+        if f.name == "name":
+            continue
+        if isinstance(a, tuple) and a and isinstance(a[0], float) and a != (0.0, 0.0):
+            assert b[0] > a[1] or b[1] < a[0], (f.name, a, b)  # disjoint ranges
+        else:
+            assert a != b and not set(np.atleast_1d(a)) & set(np.atleast_1d(b)), (f.name, a, b)
+    train = [make_scene(np.random.default_rng(i), "nominal", 96, 64) for i in range(3)]
+    shifted = [make_scene(np.random.default_rng(i), "nominal", 96, 64, SHIFTED) for i in range(3)]
+    for s in shifted:
+        assert s.info["look"] == "shifted" and s.info["table"] == "tiles" and s.soft
+        assert SHIFTED.shirt_scale[0] <= s.info["shirt"]["scale"] <= SHIFTED.shirt_scale[1]
+        hsv = cv2.cvtColor(np.uint8([[s.info["shirt"]["color_bgr"]]]), cv2.COLOR_BGR2HSV)[0, 0]
+        assert hsv[2] <= SHIFTED.shirt_value[1] + 2 and hsv[2] < TRAIN.shirt_value[0]
+        assert s.shape.style == "long" and len(s.shape.polygon()) > len(train[0].shape.polygon())
+    # every shifted camera maps the table somewhere no training camera does
+    for k in range(len(CAMERAS)):
+        for t in train:
+            assert np.abs(shifted[0].homographies[k] / shifted[0].homographies[k][2, 2]
+                          - t.homographies[k] / t.homographies[k][2, 2]).max() > 0.2
+
+
+def test_shifted_preset_is_a_full_dataset(tmp_path: Path) -> None:
+    from foldlab.data import load_dataset
+
+    shifted = PRESETS["shifted"]
+    assert shifted.look == "shifted"
+    assert shifted.size > max(p.size for k, p in PRESETS.items() if k != "shifted")
+    small = Preset(3, 1, test_nominal=1, test_per_scenario=0, size=48, frame_scale=0.2, look="shifted")
+    root = generate(tmp_path / "s", preset=small, seed=1, workers=1, progress=False)
+    index = load_dataset(root)
+    assert len(index.split("test")) == 1 and index.experts
+    for demo in index.demos.values():
+        assert demo.meta["look"] == "shifted" and demo.meta["shirt"]["soft"] and demo.progress is not None
+    with pytest.raises(SynthError, match="look must be one of train, shifted"):
+        generate(tmp_path / "bad", preset=Preset(1, 0, 0, 0, 32, 0.2, look="moon"), progress=False)
+
+
+def test_off_track_follows_the_phases() -> None:
+    assert is_off_track("empty_table", "idle") and not is_off_track("nominal", "idle")
+    off = ("wander", "fake_fold_left", "unfold_fold_middle", "miss_fold_left", "air_fold_right", "fold_half")
+    for phase in off:
+        assert is_off_track("nominal", phase), phase
+    for phase in ("pick_flatten", "fold_left", "flatten", "put_down", "idle"):
+        assert not is_off_track("fold_redo", phase), phase
+    assert spans([False, True, True, False, True]) == [{"start": 1, "end": 2}, {"start": 4, "end": 4}]
+    assert off_track_mask({"off_track": [{"start": 1, "end": 2}]}, 4).tolist() == [False, True, True, False]
+    assert off_track_mask({}, 4) is None
+    for scenario in ("random_motion", "fake_fold", "nominal"):
+        _, script, _ = _demo(scenario)
+        want = [is_off_track(scenario, st.phase) for st in script.frames]
+        assert _off(script).tolist() == want
+        assert any(want) == (scenario != "nominal")
+
+
 # -- the dataset on disk -----------------------------------------------------------------------------------
 
 
@@ -232,6 +431,12 @@ def test_layout_files_are_valid(tiny_root: Path) -> None:
         prog = np.array([float(r[1]) for r in rows[1:]])
         assert ((prog >= 0) & (prog <= 1)).all()
         assert all(r[2] for r in rows[1:])
+        # meta.json carries the result's quality and the off-track frames, which agree with the phases
+        assert 0 < meta["quality"] <= 1 and meta["final_progress"] == pytest.approx(prog[-1], abs=1e-6)
+        off = off_track_mask(meta, len(prog))
+        assert off.tolist() == [is_off_track(meta["scenario"], r[2]) for r in rows[1:]]
+        assert meta["look"] == ("unseen_location" if meta["scenario"] == "unseen_location" else "train")
+        assert sum(meta["step_weights"].values()) == pytest.approx(1.0)
         if demo in experts:
             assert meta["clean"] and "idle" not in {r[2] for r in rows[1:]}
         for cam in CAMERAS:
@@ -347,3 +552,88 @@ def test_cli_module(tmp_path: Path) -> None:
     assert list(preset_action.choices) == list(PRESETS)
     with pytest.raises(SynthError, match="not empty"):
         cmd.run(args)
+
+
+# -- the verdict rule of every case, on hand-made curves ----------------------------------------------------
+
+
+def _judge(scenario: str, pred: np.ndarray, true: np.ndarray) -> str:
+    from foldlab.evaluate import metrics, verdicts
+
+    time = np.linspace(0.0, 1.0, len(true))
+    return verdicts.verdict(
+        scenario, metrics.progress_metrics(pred, true), metrics.progress_metrics(time, true)
+    ).status
+
+
+def test_every_case_has_a_rule_and_the_papers_sentence() -> None:
+    from foldlab.data.synth.cases import CASES
+    from foldlab.evaluate import verdicts
+
+    assert SCENARIOS == tuple(c.name for c in CASES)
+    for scenario in SCENARIOS:
+        rule = verdicts.rule_for(scenario)
+        assert rule in verdicts.RULE_TEXT and rule != "none", scenario
+        assert verdicts.CASE_PAPER[scenario], scenario
+    assert verdicts.rule_for("fewer_folds") == verdicts.rule_for("unfinished") == "partial"
+    assert verdicts.rule_for("other_order") == verdicts.rule_for("other_method") == "method"
+    assert verdicts.rule_for("two_steps") == "late" and verdicts.rule_for("empty_table") == "empty"
+
+
+def test_empty_table_rule_allows_a_passing_rise() -> None:
+    n = 60
+    true = np.zeros(n)
+    bump = 0.3 * np.sin(np.linspace(0, np.pi, n)) ** 2  # the hands' trajectory recognised, then dropped
+    assert _judge("empty_table", bump, true) == "pass"
+    assert _judge("empty_table", np.r_[bump[: n // 2], np.full(n - n // 2, 0.3)], true) == "fail"
+
+
+def test_variation_rules_follow_the_truth() -> None:
+    n = 80
+    t = np.linspace(0, 1, n)
+    dip = np.minimum(1.0, 1.25 * t) - 0.25 * np.exp(-(((t - 0.6) / 0.06) ** 2))  # undo and redo
+    for scenario in ("fold_redo", "diagonal", "flatten_long"):
+        assert _judge(scenario, dip + 0.01, dip) == "pass"
+        assert _judge(scenario, t, dip) == "fail"  # counting frames is not enough
+
+
+def test_other_method_rule_allows_a_sudden_drop() -> None:
+    n = 80
+    true = np.linspace(0, 1, n)
+    pred = true.copy()
+    pred[40:48] -= 0.4  # the "unfolded square" drop of Fig. 11a
+    for scenario in ("other_method", "other_order"):
+        assert _judge(scenario, pred, true) == "pass"
+        assert _judge(scenario, np.minimum(true, 0.7), true) == "fail"  # never reaches the maximum
+
+
+def test_two_steps_rule_accepts_late_detection() -> None:
+    n = 60
+    true = np.minimum(1.0, np.linspace(0, 1.2, n))
+    late = np.r_[np.full(n - 6, 0.2), np.ones(6)]
+    assert _judge("two_steps", late, true) == "pass"
+    assert _judge("two_steps", np.full(n, 0.2), true) == "fail"
+
+
+def test_quality_rules_rank_final_progress() -> None:
+    from foldlab.evaluate import metrics, verdicts
+
+    n = 50
+    rows = {}
+    cases = (("nominal", 1.0, 0.98), ("quality_small", 0.95, 0.93), ("quality_large", 0.825, 0.8))
+    for scenario, q, pred_end in cases:
+        true = np.minimum(q, np.linspace(0, 1.1, n))
+        pred = np.minimum(pred_end, np.linspace(0, 1.1, n))
+        m = metrics.progress_metrics(pred, true)
+        if scenario != "nominal":
+            assert verdicts.verdict(scenario, m).status == "pass"
+        rows[scenario] = {**m, "final_progress": float(pred[-3:].mean())}
+    assert verdicts.cross_verdicts(rows)["quality_rank"].status == "pass"
+    rows["quality_small"]["final_progress"] = 0.99  # the small disruption not picked up, as in the paper
+    v = verdicts.cross_verdicts(rows)["quality_rank"]
+    assert v.status == "fail" and "large < small < nominal" in v.reasons[0]
+    assert verdicts.cross_verdicts({"nominal": rows["nominal"]}) == {}
+    del rows["nominal"]["final_progress"]
+    assert verdicts.cross_verdicts(rows)["quality_rank"].status == "n/a"
+    true = np.minimum(0.825, np.linspace(0, 1.1, n))
+    assert _judge("quality_large", np.minimum(1.0, np.linspace(0, 1.1, n)), true) == "fail"

@@ -66,6 +66,7 @@ class ShirtShape:
     sleeve_angle: float  # radians below horizontal
     neck_w: float
     neck_d: float
+    style: str = "tee"  # "tee"; "long": narrower cuffs and a rounded hem (the shifted look's outline)
 
     def polygon(self) -> np.ndarray:
         """The outline (N, 2), clockwise on screen, starting at the neck."""
@@ -73,7 +74,13 @@ class ShirtShape:
         d = np.array([math.cos(self.sleeve_angle), math.sin(self.sleeve_angle)])
         perp = np.array([-d[1], d[0]])
         right_top = np.array([bw, -bh]) + self.sleeve_len * d
-        right_bot = right_top + 0.85 * sw * perp
+        right_bot = right_top + (0.6 if self.style == "long" else 0.85) * sw * perp
+        hem_r: list[tuple[float, float]] = [(bw, bh)]
+        if self.style == "long":  # the hem's corners rounded off (a quarter circle of 0.25 bw)
+            r = 0.25 * bw
+            arc = np.linspace(0, math.pi / 2, 5)
+            hem_r = [(bw - r + r * math.cos(a), bh - r + r * math.sin(a)) for a in arc]
+        hem_l = [(-x, y) for x, y in hem_r[::-1]]
         pts = [
             (0.0, -bh + self.neck_d),
             (self.neck_w, -bh),
@@ -81,8 +88,8 @@ class ShirtShape:
             tuple(right_top),
             tuple(right_bot),
             (bw, -bh + sw * 1.1),
-            (bw, bh),
-            (-bw, bh),
+            *hem_r,
+            *hem_l,
             (-bw, -bh + sw * 1.1),
             (-right_bot[0], right_bot[1]),
             (-right_top[0], right_top[1]),

@@ -5,7 +5,8 @@ table (with distractor objects), the cloth's layers (each a texture warped by it
 tilted, with a shadow that grows with its height), then the arms and hands (sleeve, forearm, hand blob,
 larger and with a farther shadow when lifted). Each camera maps the table's corners to a jittered
 trapezoid (a homography, as for a plane seen in perspective), then applies its own gain, white balance,
-vignetting, a per-frame flicker and pixel noise. Colours are BGR, as OpenCV writes them.
+vignetting, a per-frame flicker and pixel noise. Colours are BGR, as OpenCV writes them. The ranges all
+of these are drawn from are a :class:`~foldlab.data.synth.looks.Look` (training, or the shifted one).
 """
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ import cv2
 import numpy as np
 
 from foldlab.data.synth.cloth import Layer, ShirtShape, apply_folds
+from foldlab.data.synth.looks import TRAIN, UNSEEN_LOCATION, Look
 from foldlab.data.synth.scenarios import FrameState
 
-__all__ = ["CAMERAS", "MARGIN", "Scene", "make_scene", "render_cameras", "render_world"]
+__all__ = ["CAMERAS", "CAMERA_SETS", "MARGIN", "Scene", "make_scene", "render_cameras", "render_world"]
 
 CAMERAS: tuple[str, ...] = ("cam0", "cam1", "cam2")
 MARGIN = 0.08  # floor around the table, as a fraction of the world image
@@ -34,6 +36,14 @@ _CAMERA_CORNERS = (
     ((0.04, 0.04), (0.80, 0.20), (0.80, 0.80), (0.04, 0.96)),
     ((0.14, 0.18), (0.84, 0.03), (0.97, 0.84), (0.20, 0.97)),
 )
+# The shifted look's cameras: from the right side; top-down, zoomed in past the table's edges and rolled
+# 90 degrees; from behind the table (rotated 180 degrees) with a stronger perspective than any above.
+_SHIFTED_CORNERS = (
+    ((0.20, 0.20), (0.96, 0.04), (0.96, 0.96), (0.20, 0.80)),
+    ((1.12, -0.12), (1.12, 1.12), (-0.12, 1.12), (-0.12, -0.12)),
+    ((0.99, 0.97), (0.01, 0.97), (0.30, 0.22), (0.70, 0.22)),
+)
+CAMERA_SETS = {"train": _CAMERA_CORNERS, "shifted": _SHIFTED_CORNERS}
 _SUBPIX = 4  # fillPoly fixed-point bits
 
 
@@ -62,6 +72,8 @@ class Scene:
     noise_sigma: float
     flicker: float
     specular: np.ndarray | None = None  # (world, world) float32 added where the cloth is, for shiny shirts
+    cloth: bool = True  # False: nothing on the table (empty_table)
+    soft: bool = False  # soft shading and a dark outline on every cloth layer (the shifted look)
     info: dict[str, Any] = field(default_factory=dict)
     _layers: tuple[tuple, list[Layer]] | None = field(default=None, repr=False)
     _noise: np.ndarray | None = field(default=None, repr=False)
@@ -78,23 +90,24 @@ class Scene:
         return cv2.invertAffineTransform(self.tex_from_cloth)
 
 
-def _shirt_shape(rng: np.random.Generator, world: int, scale: float) -> ShirtShape:
+def _shirt_shape(rng: np.random.Generator, world: int, scale: float, look: Look = TRAIN) -> ShirtShape:
     wt = world * (1 - 2 * MARGIN)
     bw = 0.155 * wt * scale * rng.uniform(0.92, 1.08)
     bh = 0.20 * wt * scale * rng.uniform(0.92, 1.08)
     return ShirtShape(
         bw=bw,
         bh=bh,
-        sleeve_len=0.12 * wt * scale * rng.uniform(0.8, 1.2),
+        sleeve_len=0.12 * wt * scale * rng.uniform(*look.sleeve_length),
         sleeve_w=0.36 * bh * rng.uniform(0.9, 1.1),
         sleeve_angle=rng.uniform(0.35, 0.8),
         neck_w=0.32 * bw,
         neck_d=0.0,  # the neckline is printed (see _texture): a cut-out would be covered by every fold
+        style=look.outline,
     )
 
 
 def _texture(
-    rng: np.random.Generator, shape: ShirtShape, pattern: str, k: float
+    rng: np.random.Generator, shape: ShirtShape, pattern: str, k: float, look: Look = TRAIN
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Front and back textures of the shirt and the map shirt frame -> texture pixel."""
     poly = shape.polygon()
@@ -104,7 +117,7 @@ def _texture(
     tex_from_cloth = np.array([[k, 0, -k * lo[0]], [0, k, -k * lo[1]]], dtype=np.float64)
     ys, xs = np.mgrid[0:h, 0:w].astype(np.float32) / k  # cloth units
     hue = rng.uniform(0, 180)
-    base = _hsv(hue, rng.uniform(110, 235), rng.uniform(110, 235))
+    base = _hsv(hue, rng.uniform(*look.shirt_saturation), rng.uniform(*look.shirt_value))
     second = _hsv(hue + rng.uniform(40, 140), rng.uniform(0, 220), rng.uniform(150, 250))
     img = np.empty((h, w, 3), np.float32)
     img[:] = base
@@ -129,6 +142,14 @@ def _texture(
         # satin sheen: broad bright and dark bands that a plain cotton shirt does not have
         img = img * (1.0 + 0.25 * np.sin(u / (3.0 * period)))[..., None]
         info.update(period=round(float(p), 3), angle=round(float(ang), 3))
+    elif pattern == "plaid":
+        # tartan: broad bands of two colours across each other, and thin bright lines between them
+        third = _hsv(hue + rng.uniform(60, 120), rng.uniform(40, 120), rng.uniform(120, 200))
+        fu, fv = np.mod(u / period, 1.0)[..., None], np.mod(v / period, 1.0)[..., None]
+        img = np.where(fu < 0.3, 0.5 * img + 0.5 * second, img)
+        img = np.where(fv < 0.3, 0.5 * img + 0.5 * third, img)
+        img = np.where((np.abs(fu - 0.65) < 0.04) | (np.abs(fv - 0.65) < 0.04), second, img)
+        info.update(period=round(float(period), 3), angle=round(float(ang), 3))
     # a chest print tells front from back and shows the shirt's orientation
     cx, cy = -lo[0], -lo[1] - 0.45 * shape.bh
     pw, ph = 0.35 * shape.bw, 0.18 * shape.bh
@@ -151,20 +172,34 @@ def _texture(
     return front, np.clip(back, 0, 255).astype(np.uint8), tex_from_cloth, info
 
 
-def _table(rng: np.random.Generator, world: int, distractors: bool) -> tuple[np.ndarray, tuple, list]:
+def _table(
+    rng: np.random.Generator, world: int, distractors: bool, look: Look = TRAIN
+) -> tuple[np.ndarray, tuple, list, str]:
     floor = tuple(float(c) for c in _hsv(rng.uniform(0, 180), rng.uniform(0, 60), rng.uniform(30, 80)))
     img = np.empty((world, world, 3), np.float32)
     img[:] = floor
     m = int(round(MARGIN * world))
-    kind = rng.integers(3)
-    if kind == 0:  # wood
+    kind = look.tables[int(rng.integers(len(look.tables)))]
+    if kind == "wood":
         colour = _hsv(rng.uniform(8, 20), rng.uniform(90, 170), rng.uniform(120, 190))
-    elif kind == 1:  # grey / white laminate
+    elif kind == "laminate":  # grey / white
         colour = _hsv(rng.uniform(0, 180), rng.uniform(0, 25), rng.uniform(150, 225))
-    else:  # felt mat
+    elif kind == "felt":  # a felt mat
         colour = _hsv(rng.uniform(40, 120), rng.uniform(60, 140), rng.uniform(70, 150))
+    elif kind == "tiles":  # never drawn in training: saturated magenta-purple tiles
+        colour = _hsv(rng.uniform(140, 170), rng.uniform(90, 160), rng.uniform(140, 200))
+    else:
+        raise ValueError(f"unknown table kind {kind!r}")
     ys, xs = np.mgrid[0 : world - 2 * m, 0 : world - 2 * m].astype(np.float32)
-    grain = 1.0 + 0.06 * np.sin(ys / rng.uniform(2, 5) + 2.0 * np.sin(xs / rng.uniform(15, 30))) * (kind == 0)
+    grain = 1.0 + 0.06 * np.sin(ys / rng.uniform(2, 5) + 2.0 * np.sin(xs / rng.uniform(15, 30))) * (
+        kind == "wood"
+    )
+    if kind == "tiles":  # dark grout lines every ~9% of the table, each tile a little lighter or darker
+        tile = max(4.0, 0.09 * (world - 2 * m))
+        ti, tj = np.floor(ys / tile).astype(int), np.floor(xs / tile).astype(int)
+        grain = grain * (1.0 + 0.06 * np.sin(3.1 * ti + 1.7 * tj))
+        grout = (np.mod(ys, tile) < max(1.0, 0.08 * tile)) | (np.mod(xs, tile) < max(1.0, 0.08 * tile))
+        grain = np.where(grout, 0.55, grain)
     img[m : world - m, m : world - m] = colour * grain[..., None]
     cv2.rectangle(img, (m, m), (world - m - 1, world - m - 1), (0.7 * colour).tolist(), max(1, world // 100))
     objects: list[dict] = []
@@ -198,18 +233,23 @@ def _table(rng: np.random.Generator, world: int, distractors: bool) -> tuple[np.
                 box = cv2.boxPoints((c, wh, ang))
                 cv2.fillPoly(img, [np.round(box).astype(np.int32)], col, cv2.LINE_AA)
             objects.append({"kind": obj, "x": round(float(c[0]), 2), "y": round(float(c[1]), 2)})
-    return np.clip(img, 0, 255).astype(np.uint8), floor, objects
+    return np.clip(img, 0, 255).astype(np.uint8), floor, objects, kind
 
 
-def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int) -> Scene:
-    """Draw a demo's fixed look (shirt, table, people, cameras, lighting) from ``rng``."""
-    scale = 0.45 if scenario == "tiny_shirt" else rng.uniform(0.88, 1.1)
-    shape = _shirt_shape(rng, world, scale)
+def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int, look: Look = TRAIN) -> Scene:
+    """Draw a demo's fixed look (shirt, table, people, cameras, lighting) from ``rng`` within ``look``.
+
+    The ``unseen_location`` case takes the table and lighting of the shifted look (``UNSEEN_LOCATION``).
+    """
+    if scenario == "unseen_location" and look == TRAIN:
+        look = UNSEEN_LOCATION
+    scale = 0.45 if scenario == "tiny_shirt" else rng.uniform(*look.shirt_scale)
+    shape = _shirt_shape(rng, world, scale, look)
     shiny = scenario == "other_shirt"
-    pattern = UNSEEN_PATTERNS[0] if shiny else PATTERNS[int(rng.integers(len(PATTERNS)))]
+    pattern = UNSEEN_PATTERNS[0] if shiny else look.patterns[int(rng.integers(len(look.patterns)))]
     k = 1.5
-    front, back, t, tex_info = _texture(rng, shape, pattern, k)
-    table, floor, objects = _table(rng, world, scenario == "distractors")
+    front, back, t, tex_info = _texture(rng, shape, pattern, k, look)
+    table, floor, objects, table_kind = _table(rng, world, scenario == "distractors", look)
     people = 2 if scenario == "two_people" else 1
     skin, sleeve = [], []
     for _ in range(people):
@@ -221,14 +261,28 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int) -
     m = MARGIN * world
     src = np.float32([[m, m], [world - m, m], [world - m, world - m], [m, world - m]])
     homs, gains, bias = [], [], []
-    light = rng.uniform(0.8, 1.15)
+    light = rng.uniform(*look.light)
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
     r2 = ((xx - size / 2) ** 2 + (yy - size / 2) ** 2) / (size / 2) ** 2
-    for corners in _CAMERA_CORNERS:
+    lighting: dict[str, Any] = {"level": round(float(light), 4)}
+    if look.cast[1] > 0:  # one colour cast and one lamp for the whole scene, as a room's light would be
+        channel, sign = int(rng.integers(3)), float(rng.choice([-1.0, 1.0]))
+        cast = np.ones(3)
+        cast[channel] += sign * rng.uniform(*look.cast)
+        lighting["cast_bgr"] = [round(float(c), 4) for c in cast]
+    if look.side_light[1] > 0:
+        lamp_dir, lamp = rng.uniform(0, 2 * math.pi), rng.uniform(*look.side_light)
+        lighting.update(lamp_angle=round(float(lamp_dir), 4), lamp_strength=round(float(lamp), 4))
+    for corners in CAMERA_SETS[look.cameras]:
         dst = (np.float32(corners) + rng.normal(0, 0.015, (4, 2)).astype(np.float32)) * size
         homs.append(cv2.getPerspectiveTransform(src, dst))
         wb = light * rng.uniform(0.92, 1.08) * rng.uniform(0.95, 1.05, 3)
-        vign = 1.0 - rng.uniform(0.1, 0.3) * r2
+        if "cast_bgr" in lighting:
+            wb = wb * np.asarray(lighting["cast_bgr"])
+        vign = 1.0 - rng.uniform(*look.vignette) * r2
+        if "lamp_strength" in lighting:
+            ramp = ((xx / size - 0.5) * math.cos(lamp_dir) + (yy / size - 0.5) * math.sin(lamp_dir)) * 2
+            vign = vign * (1.0 + lamp * ramp)
         gains.append((vign[..., None] * wb[None, None, :]).astype(np.float32))
         bias.append(float(rng.uniform(-8, 8)))
     specular = None
@@ -239,6 +293,7 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int) -
         specular = (
             rng.uniform(90, 140) * np.exp(-((xs - c[0]) ** 2 + (ys - c[1]) ** 2) / (2 * sigma**2))
         ).astype(np.float32)
+    cloth = scenario != "empty_table"
     info = {
         "shirt": {
             **tex_info,
@@ -247,9 +302,17 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int) -
             "body_half_width": round(shape.bw, 3),
             "body_half_height": round(shape.bh, 3),
             "sleeve_length": round(shape.sleeve_len, 3),
-        },
+            "outline": shape.style,
+            "soft": look.soft,
+        }
+        if cloth
+        else None,
         "distractors": objects,
         "people": people,
+        "look": look.name,
+        "table": table_kind,
+        "lighting": lighting,
+        "camera_set": look.cameras,
     }
     return Scene(
         world=world,
@@ -265,9 +328,11 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int) -
         gains=gains,
         bias=bias,
         floor=floor,
-        noise_sigma=float(rng.uniform(1.5, 4.0)),
+        noise_sigma=float(rng.uniform(*look.noise)),
         flicker=float(rng.uniform(0.01, 0.03)),
         specular=specular,
+        cloth=cloth,
+        soft=look.soft,
         info=info,
     )
 
@@ -318,8 +383,17 @@ def _draw_layer(img: np.ndarray, scene: Scene, layer: Layer, pose_m: np.ndarray,
         warped = cv2.convertScaleAbs(warped, alpha=layer.shade)
     mask = np.zeros(warped.shape[:2], np.uint8)
     cv2.fillPoly(mask, [_fixed(pts - (x0, y0))], 255, cv2.LINE_8, _SUBPIX)
+    if scene.soft:  # soft shading: the cloth darkens smoothly towards each layer's edges
+        sigma = max(1.0, 0.012 * w)
+        blur = cv2.GaussianBlur(mask, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+        fall = blur.astype(np.float32) * (0.4 / 255.0) + 0.6
+        warped = (warped * fall[..., None]).astype(np.uint8)
     roi = img[y0:y1, x0:x1]
     np.copyto(roi, warped, where=(mask > 0)[..., None])
+    if scene.soft:  # and a dark outline, as a drawn (not photographed) shirt has
+        inside = warped[mask > 0].reshape(-1, 3)
+        edge = tuple(0.35 * float(c) for c in inside.mean(axis=0)) if len(inside) else (0.0, 0.0, 0.0)
+        cv2.polylines(img, [_fixed(pts)], True, edge, max(1, w // 150), cv2.LINE_AA, _SUBPIX)
 
 
 def cloth_world_polygons(scene: Scene, state: FrameState) -> list[np.ndarray]:
@@ -335,6 +409,9 @@ def render_world(
     """The top-down world image (BGR uint8) of one frame, and optionally the cloth's footprint mask."""
     img = scene.table.copy()
     w = scene.world
+    if not scene.cloth:  # an empty table: only the hands
+        _draw_hands(img, scene, state, shoulders)
+        return img, (np.zeros((w, w), np.uint8) if with_mask else None)
     pose_m = _pose_matrix(state.pose)
     layers = scene.layers(state.folds)
     polys = [la.poly @ pose_m[:, :2].T + pose_m[:, 2] for la in layers]

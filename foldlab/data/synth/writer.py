@@ -4,7 +4,8 @@
 
     <root>/<demo_id>/cam0.mp4 cam1.mp4 cam2.mp4   mp4v, 10 fps, size x size
     <root>/<demo_id>/progress.csv                 frame,progress,phase
-    <root>/<demo_id>/meta.json                    fps, scenario, seed, index, split, shirt, phases, ...
+    <root>/<demo_id>/meta.json                    fps, scenario, seed, index, split, shirt, phases,
+                                                  quality, off_track (spans), look, ...
     <root>/experts.txt                            the clean nominal training demos (5%, at least 3)
     <root>/splits.json                            train / val (nominal) and test (every scenario)
     <root>/synth.json                             how it was generated (preset, seed, size, counts)
@@ -42,6 +43,7 @@ from foldlab.data.format import (
     format_splits,
     video_file_name,
 )
+from foldlab.data.synth.looks import LOOKS
 from foldlab.data.synth.render import CAMERAS, Scene, make_scene, render_cameras, render_world
 from foldlab.data.synth.scenarios import SCENARIOS, STEP_WEIGHTS, Script, build_script
 from foldlab.errors import FoldlabError
@@ -69,11 +71,16 @@ class Preset:
     world_scale: float = 1.5  # world image side / frame side
     expert_fraction: float = 0.05
     min_experts: int = 3
+    look: str = "train"  # ranges every demo's look is drawn from (looks.LOOKS): "train" or "shifted"
 
 
 PRESETS: dict[str, Preset] = {
     "quick": Preset(train=8, val=2, test_nominal=1, test_per_scenario=1, size=64, frame_scale=0.36),
     "default": Preset(train=60, val=10, test_nominal=4, test_per_scenario=2, size=128, frame_scale=1.0),
+    # every demo (its own experts and val split included) outside the training ranges, at 160 px
+    "shifted": Preset(
+        train=8, val=6, test_nominal=4, test_per_scenario=1, size=160, frame_scale=1.0, look="shifted"
+    ),
 }
 
 
@@ -104,17 +111,24 @@ def plan(preset: Preset) -> list[Job]:
     return jobs
 
 
+# scenarios whose demos are the longest: rendered first
+_LONG_SCENARIOS = ("speed", "fold_unfold", "two_people", "fold_redo", "flatten_long", "other_method")
+
+
 def _round(x: float) -> float:
     return round(float(x), 6)
 
 
 def build_demo(
-    job: Job, seed: int, size: int, frame_scale: float, world_scale: float = 1.5
+    job: Job, seed: int, size: int, frame_scale: float, world_scale: float = 1.5, look: str = "train"
 ) -> tuple[Scene, Script, np.random.Generator]:
-    """A demo's scene, script and camera-noise generator, all drawn from ``SeedSequence([seed, job.index])``."""
+    """A demo's scene, script and camera-noise generator, all drawn from
+    ``SeedSequence([seed, job.index])``; ``look`` names the ranges (:mod:`.looks`) the scene is drawn from."""
+    if look not in LOOKS:
+        raise SynthError(f"unknown synth look {look!r}; accepted: {', '.join(LOOKS)}")
     world = int(round(size * world_scale))
     scene_ss, script_ss, noise_ss = np.random.SeedSequence([seed, job.index]).spawn(3)
-    scene = make_scene(np.random.default_rng(scene_ss), job.scenario, world, size)
+    scene = make_scene(np.random.default_rng(scene_ss), job.scenario, world, size, LOOKS[look])
     script = build_script(
         job.scenario,
         job.variant,
@@ -128,10 +142,16 @@ def build_demo(
 
 
 def render_demo(
-    out_dir: Path, job: Job, seed: int, size: int, frame_scale: float, world_scale: float = 1.5
+    out_dir: Path,
+    job: Job,
+    seed: int,
+    size: int,
+    frame_scale: float,
+    world_scale: float = 1.5,
+    look: str = "train",
 ) -> int:
     """Render one demo into ``out_dir`` (created); returns its frame count."""
-    scene, script, noise = build_demo(job, seed, size, frame_scale, world_scale)
+    scene, script, noise = build_demo(job, seed, size, frame_scale, world_scale, look)
     out_dir.mkdir(parents=True)
     fourcc = cv2.VideoWriter_fourcc(*"mp4v")
     writers = []
@@ -173,18 +193,19 @@ def render_demo(
         "cameras": list(CAMERAS),
         "final_progress": _round(script.frames[-1].progress),
         "max_progress": _round(max(s.progress for s in script.frames)),
-        "step_weights": STEP_WEIGHTS,
+        "step_weights": script.weights,
         "phases": phases,
         **scene.info,
+        **script.info,
         "generator": f"foldlab.data.synth/{GENERATOR_VERSION}",
     }
     (out_dir / META_FILE).write_text(format_meta(meta))
     return len(script.frames)
 
 
-def _work(args: tuple[Path, Job, int, int, float, float]) -> tuple[str, int]:
-    root, job, seed, size, frame_scale, world_scale = args
-    return job.demo_id, render_demo(root / job.demo_id, job, seed, size, frame_scale, world_scale)
+def _work(args: tuple[Path, Job, int, int, float, float, str]) -> tuple[str, int]:
+    root, job, seed, size, frame_scale, world_scale, look = args
+    return job.demo_id, render_demo(root / job.demo_id, job, seed, size, frame_scale, world_scale, look)
 
 
 def _init_worker() -> None:
@@ -224,8 +245,8 @@ def _check_root(root: Path, force: bool) -> bool:
         )
     if not (root / "synth.json").is_file():
         raise SynthError(
-            f"refusing to replace {root}: it has no synth.json, so it is not a dataset written by foldlab synth "
-            "(remove it yourself, or choose another path)"
+            f"refusing to replace {root}: it has no synth.json, so it is not a dataset written by "
+            "foldlab synth (remove it yourself, or choose another path)"
         )
     return True
 
@@ -244,8 +265,9 @@ def generate(
     Args:
         root: output folder; must be missing or empty, or (with ``force``) an earlier ``foldlab synth``
             output, which is replaced only once the new dataset is complete.
-        preset: ``"quick"`` (21 short 64 px demos, for tests), ``"default"`` (60 train, 10 val, 24 test at
-            128 px), or a :class:`Preset`.
+        preset: ``"quick"`` (30 short 64 px demos, for tests), ``"default"`` (60 train, 10 val, 42 test at
+            128 px), ``"shifted"`` (8 train, 6 val, 23 test at 160 px, every look outside the training
+            ranges: :mod:`.looks`), or a :class:`Preset`.
         seed: the same seed gives the same dataset (byte-identical csv/json, identical decoded frames).
         size: frame side in pixels (default: the preset's).
         workers: processes rendering demos in parallel (default: the CPUs available; 1 = in this process).
@@ -265,6 +287,8 @@ def generate(
             # mp4v crops odd sides to the even size below, so the video would not be size x size
             raise SynthError(f"synth --size must be an even integer from 32 to 1024 pixels, got {size!r}")
         cfg = replace(cfg, size=int(size))
+    if cfg.look not in LOOKS:
+        raise SynthError(f"synth preset look must be one of {', '.join(LOOKS)}, got {cfg.look!r}")
     if workers is not None and (int(workers) != workers or workers < 1):
         raise SynthError(f"synth --workers must be a positive integer, got {workers!r}")
     if int(seed) != seed or seed < 0:
@@ -277,8 +301,8 @@ def generate(
     workers = max(1, min(int(workers), len(jobs)))
     if workers > 1 and not _main_importable():
         warnings.warn(
-            "foldlab synth: the main script cannot be re-imported by worker processes (code read from stdin?); "
-            "rendering in this process",
+            "foldlab synth: the main script cannot be re-imported by worker processes "
+            "(code read from stdin?); rendering in this process",
             stacklevel=2,
         )
         workers = 1
@@ -290,9 +314,9 @@ def generate(
     try:
         # the longest demos first, so that no worker is left with a long one at the end
         order = sorted(
-            jobs, key=lambda j: (j.scenario not in ("speed", "fold_unfold", "two_people"), j.index)
+            jobs, key=lambda j: (j.scenario not in _LONG_SCENARIOS, j.index)
         )
-        tasks = [(partial, j, int(seed), cfg.size, cfg.frame_scale, cfg.world_scale) for j in order]
+        tasks = [(partial, j, int(seed), cfg.size, cfg.frame_scale, cfg.world_scale, cfg.look) for j in order]
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(tasks), desc=f"synth {name}", unit="demo", disable=not progress, file=sys.stderr)
