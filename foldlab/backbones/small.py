@@ -7,34 +7,34 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from foldlab.backbones.base import Backbone
 from foldlab.backbones.weights import load_state_dict_checked, load_weights_file
 from foldlab.errors import FoldlabError
 from foldlab.registry import BACKBONES
 
 __all__ = ["SmallCNN", "small_cnn"]
 
-_IMAGENET_MEAN = (0.485, 0.456, 0.406)
-_IMAGENET_STD = (0.229, 0.224, 0.225)
-
 
 def _block(cin: int, cout: int, stride: int) -> nn.Sequential:
     return nn.Sequential(
-        nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)
+        nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
     )
 
 
-class SmallCNN(nn.Module):
+class SmallCNN(Backbone):
     """Four conv-BN-ReLU layers of stride 2, 2, ``reduction // 4``, 1: with the default ``reduction=8``,
     64 px in -> an 8 x 8 map of ``4 * width`` channels (``reduction=4``: 16 x 16, about 3x the compute,
     most of it in the head's convolutions, which run at the backbone's resolution).
 
-    Same contract as the timm backbones: input in [0, 1], ImageNet normalisation applied here (so that a
-    config can swap backbones without touching the data), ``out_channels``, ``freeze``, and ``pretrained``
-    as a local weights file (``True`` is an error: there are no published weights for it).
+    Same contract as the timm backbones (:class:`~foldlab.backbones.base.Backbone`: input in [0, 1],
+    ImageNet normalisation, ``out_channels``, ``freeze``), and ``pretrained`` as a local weights file
+    (``True`` is an error: there are no published weights for it).
     """
 
     def __init__(
-        self, width: int = 32, *, reduction: int = 8, pretrained: bool | str | Path = False, freeze: bool = False
+        self, width: int = 32, *, reduction: int = 8, pretrained: bool | str | Path = False,
+        freeze: bool = False,
     ) -> None:
         super().__init__()
         if width < 1:
@@ -48,10 +48,8 @@ class SmallCNN(nn.Module):
         for m in self.body.modules():  # Glorot, like every trainable layer of the model (paper Table 1)
             if isinstance(m, nn.Conv2d):
                 nn.init.xavier_uniform_(m.weight)
-        self.out_channels: int = 4 * width
-        self.reduction: int = reduction
-        self.register_buffer("mean", torch.tensor(_IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(_IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+        self.out_channels = 4 * width
+        self.reduction = reduction
         if pretrained is True:
             raise FoldlabError(
                 "small_cnn has no ImageNet weights to download: use pretrained: false, a local weights file "
@@ -63,26 +61,15 @@ class SmallCNN(nn.Module):
                 what=f"small_cnn(width={width}, reduction={reduction})",
                 rename=lambda k: k,
             )
-        self.frozen = bool(freeze)
-        if self.frozen:
-            self.body.requires_grad_(False)
-            self.body.eval()
+        self.freeze_body(freeze)
 
-    def train(self, mode: bool = True) -> SmallCNN:
-        super().train(mode)
-        if self.frozen:
-            self.body.eval()
-        return self
-
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
-        x = (images - self.mean.to(images.dtype)) / self.std.to(images.dtype)
-        if self.frozen:
-            with torch.no_grad():
-                return self.body(x)
+    def features(self, x: torch.Tensor) -> torch.Tensor:
         return self.body(x)
 
 
 @BACKBONES.register(name="small_cnn")
-def small_cnn(pretrained: bool | str = False, freeze: bool = False, width: int = 32, reduction: int = 8) -> SmallCNN:
+def small_cnn(
+    pretrained: bool | str = False, freeze: bool = False, width: int = 32, reduction: int = 8
+) -> SmallCNN:
     """A 4-layer CNN for CPU runs (quickstart, tests): ~0.24 M parameters at width 32."""
     return SmallCNN(width, reduction=reduction, pretrained=pretrained, freeze=freeze)

@@ -8,21 +8,24 @@ Inception at Mixed_5d, so that the head's spatial soft-argmax has a fine grid to
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import torch
 from torch import nn
 
+from foldlab.backbones.base import IMAGENET_MEAN, IMAGENET_STD, Backbone
 from foldlab.backbones.weights import load_state_dict_checked, load_weights_file
 from foldlab.errors import FoldlabError
 from foldlab.registry import BACKBONES
 
-__all__ = ["TimmBackbone", "densenet121", "mobilenetv3_small", "resnet18", "resnet50", "timm_backbone", "vgg16"]
+__all__ = ["TIMM_MODELS", "TimmBackbone", "timm_backbone"]
 
 
 def _full_key(module_names: set[str], key: str) -> str:
-    """The full model's name of a key of timm's feature wrapper, which flattens ``features.x`` to ``features_x``."""
+    """The full model's name of a key of timm's feature wrapper (which flattens ``features.x`` to
+    ``features_x``)."""
     head, _, rest = key.partition(".")
     if head in module_names or "_" not in head:
         return key
@@ -43,7 +46,7 @@ def _drop_unused_stages(body: nn.Module) -> None:
         body.blocks = blocks[: max(stages)]
 
 
-class TimmBackbone(nn.Module):
+class TimmBackbone(Backbone):
     """A timm model cut after feature level ``out_index``, with ImageNet normalisation built in.
 
     Args:
@@ -64,7 +67,6 @@ class TimmBackbone(nn.Module):
         out_index: int = 2,
         **timm_kwargs: Any,
     ) -> None:
-        super().__init__()
         import timm
 
         if not timm.is_model(model_name.split(".")[0]):  # "densenet121.tv_in1k" names a weights tag
@@ -77,15 +79,19 @@ class TimmBackbone(nn.Module):
         if not -levels <= out_index < levels:
             raise FoldlabError(
                 f"backbone {model_name!r}: out_index={out_index} is out of range; it has {levels} feature "
-                f"levels with channels {probe.feature_info.channels()} at strides {probe.feature_info.reduction()}"
+                f"levels with channels {probe.feature_info.channels()} at strides "
+                f"{probe.feature_info.reduction()}"
             )
         index = out_index % levels
         del probe
         download = pretrained is True
-        self.body = timm.create_model(
+        body = timm.create_model(
             model_name, pretrained=download, features_only=True, out_indices=(index,), **timm_kwargs
         )
-        _drop_unused_stages(self.body)
+        _drop_unused_stages(body)
+        cfg = getattr(body, "pretrained_cfg", None) or {}
+        super().__init__(cfg.get("mean", IMAGENET_MEAN), cfg.get("std", IMAGENET_STD))  # the model's own
+        self.body = body
         if isinstance(pretrained, (str, Path)):
             with torch.device("meta"):
                 full = timm.create_model(model_name, pretrained=False, **timm_kwargs)
@@ -104,33 +110,16 @@ class TimmBackbone(nn.Module):
                 known=known,
             )
         elif pretrained not in (True, False):
-            raise FoldlabError(f"backbone {model_name!r}: pretrained must be true, false or a path; got {pretrained!r}")
+            raise FoldlabError(
+                f"backbone {model_name!r}: pretrained must be true, false or a path; got {pretrained!r}"
+            )
         self.model_name = model_name
         self.out_index = index
-        self.out_channels: int = int(self.body.feature_info.channels()[-1])
-        self.reduction: int = int(self.body.feature_info.reduction()[-1])
-        cfg = getattr(self.body, "pretrained_cfg", None) or {}
-        mean = cfg.get("mean", (0.485, 0.456, 0.406))
-        std = cfg.get("std", (0.229, 0.224, 0.225))
-        # Not persistent: they follow from the model name, and old checkpoints stay loadable.
-        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(std, dtype=torch.float32).view(1, 3, 1, 1), persistent=False)
-        self.frozen = bool(freeze)
-        if self.frozen:
-            self.body.requires_grad_(False)
-            self.body.eval()
+        self.out_channels = int(self.body.feature_info.channels()[-1])
+        self.reduction = int(self.body.feature_info.reduction()[-1])
+        self.freeze_body(freeze)
 
-    def train(self, mode: bool = True) -> TimmBackbone:
-        super().train(mode)
-        if self.frozen:  # frozen BatchNorm keeps its ImageNet statistics
-            self.body.eval()
-        return self
-
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
-        x = (images - self.mean.to(images.dtype)) / self.std.to(images.dtype)
-        if self.frozen:
-            with torch.no_grad():  # no activations kept for a backward pass that never comes
-                return self.body(x)[-1]
+    def features(self, x: torch.Tensor) -> torch.Tensor:
         return self.body(x)[-1]
 
     def extra_repr(self) -> str:
@@ -148,32 +137,30 @@ def timm_backbone(
     return TimmBackbone(model, pretrained=pretrained, freeze=freeze, out_index=out_index, **timm_kwargs)
 
 
-@BACKBONES.register(name="densenet121")
-def densenet121(pretrained: bool | str = False, freeze: bool = False, out_index: int = 2) -> TimmBackbone:
-    """DenseNet-121 (the paper's backbone); default cut after denseblock2: 512 channels, stride 8."""
-    return TimmBackbone("densenet121", pretrained=pretrained, freeze=freeze, out_index=out_index)
+# The timm models registered under a name of their own (paper Table 2, and a light one for CPU runs):
+# registry name -> (timm model, default out_index, what that cut gives).
+TIMM_MODELS: dict[str, tuple[str, int, str]] = {
+    "densenet121": ("densenet121", 2, "DenseNet-121 (the paper's backbone); default cut after denseblock2: "
+                    "512 channels, stride 8; out_index -1 is its whole feature extractor (1024, stride 32)"),
+    "vgg16": ("vgg16", 3, "VGG-16; default cut after conv4_3: 512 channels, stride 8"),
+    "resnet18": ("resnet18", 2, "ResNet-18; default cut after layer2: 128 channels, stride 8"),
+    "resnet50": ("resnet50", 2, "ResNet-50; default cut after layer2: 512 channels, stride 8"),
+    "mobilenetv3_small": ("mobilenetv3_small_100", 3, "MobileNetV3-Small, a light pretrained option for "
+                          "CPU runs; default cut at stride 16 (48 channels): its stride-8 level has only 24"),
+}
 
 
-@BACKBONES.register(name="vgg16")
-def vgg16(pretrained: bool | str = False, freeze: bool = False, out_index: int = 3) -> TimmBackbone:
-    """VGG-16; default cut after conv4_3: 512 channels, stride 8."""
-    return TimmBackbone("vgg16", pretrained=pretrained, freeze=freeze, out_index=out_index)
+def _named_factory(name: str, model: str, default_index: int, doc: str) -> Callable[..., TimmBackbone]:
+    # A real function per name, with its own default out_index: the registry and LightningCLI read signatures.
+    def factory(
+        pretrained: bool | str = False, freeze: bool = False, out_index: int = default_index
+    ) -> TimmBackbone:
+        return TimmBackbone(model, pretrained=pretrained, freeze=freeze, out_index=out_index)
+
+    factory.__name__ = factory.__qualname__ = name
+    factory.__doc__ = f"{doc} (timm ``{model}``)."
+    return BACKBONES.register(factory, name=name)
 
 
-@BACKBONES.register(name="resnet18")
-def resnet18(pretrained: bool | str = False, freeze: bool = False, out_index: int = 2) -> TimmBackbone:
-    """ResNet-18; default cut after layer2: 128 channels, stride 8."""
-    return TimmBackbone("resnet18", pretrained=pretrained, freeze=freeze, out_index=out_index)
-
-
-@BACKBONES.register(name="resnet50")
-def resnet50(pretrained: bool | str = False, freeze: bool = False, out_index: int = 2) -> TimmBackbone:
-    """ResNet-50; default cut after layer2: 512 channels, stride 8."""
-    return TimmBackbone("resnet50", pretrained=pretrained, freeze=freeze, out_index=out_index)
-
-
-@BACKBONES.register(name="mobilenetv3_small")
-def mobilenetv3_small(pretrained: bool | str = False, freeze: bool = False, out_index: int = 3) -> TimmBackbone:
-    """MobileNetV3-Small (timm ``mobilenetv3_small_100``), a light pretrained option for CPU runs;
-    default cut at stride 16 (48 channels), since its stride-8 level has only 24."""
-    return TimmBackbone("mobilenetv3_small_100", pretrained=pretrained, freeze=freeze, out_index=out_index)
+for _name, _spec in TIMM_MODELS.items():
+    _named_factory(_name, *_spec)
