@@ -1,12 +1,14 @@
-"""Backbones: the registry, shapes, normalisation, freezing, and pretrained weights (download and local file)."""
+"""Backbones: the registry, shapes, normalisation, freezing, and pretrained weights (download, local file)."""
 
 from __future__ import annotations
+
+import inspect
 
 import pytest
 import timm
 import torch
 
-from foldlab.backbones import SmallCNN, TimmBackbone, WeightsError
+from foldlab.backbones import TIMM_MODELS, SmallCNN, TimmBackbone, WeightsError
 from foldlab.registry import BACKBONES
 
 PAPER_AND_CPU = ["densenet121", "vgg16", "resnet18", "resnet50", "mobilenetv3_small", "small_cnn"]
@@ -32,6 +34,17 @@ def test_default_cut_is_an_intermediate_stride_8_map() -> None:
     assert (deeper.out_channels, deeper.reduction) == (512, 32)
     with pytest.raises(ValueError, match=r"out_index=7 is out of range; it has 5 feature levels"):
         BACKBONES.build({"name": "resnet18", "out_index": 7})
+
+
+def test_named_timm_models_come_from_one_table_and_densenet_cuts_where_the_paper_does() -> None:
+    for name, (model, out_index, _) in TIMM_MODELS.items():
+        factory = BACKBONES.get(name)
+        assert factory.__name__ == name and model in factory.__doc__
+        assert inspect.signature(factory).parameters["out_index"].default == out_index
+    # Fig. 5 appends the head to the DenseNet's output: out_index -1 is its whole feature extractor.
+    whole = BACKBONES.build({"name": "densenet121", "out_index": -1})
+    assert (whole.out_channels, whole.reduction) == (1024, 32)
+    assert whole.body.feature_info.get_dicts()[-1]["module"] == "features.norm5"
 
 
 def test_any_timm_model_by_name_and_a_clear_error_for_unknown_ones() -> None:
@@ -98,7 +111,8 @@ def test_safetensors_and_wrapped_checkpoints_load(tmp_path) -> None:
     state = _randomised_state_dict(timm.create_model("resnet18"), seed=3)
     save_file(state, str(tmp_path / "r18.safetensors"))
     a = BACKBONES.build({"name": "resnet18", "pretrained": str(tmp_path / "r18.safetensors")})
-    torch.save({"state_dict": {f"module.{k}": v for k, v in state.items()}, "epoch": 3}, tmp_path / "wrapped.ckpt")
+    wrapped = {"state_dict": {f"module.{k}": v for k, v in state.items()}, "epoch": 3}
+    torch.save(wrapped, tmp_path / "wrapped.ckpt")
     b = BACKBONES.build({"name": "resnet18", "pretrained": str(tmp_path / "wrapped.ckpt")})
     assert torch.equal(a.body.conv1.weight, state["conv1.weight"])
     assert torch.equal(b.body.layer2[1].bn2.running_var, state["layer2.1.bn2.running_var"])
@@ -143,7 +157,8 @@ def test_small_cnn_weights_round_trip_and_no_download(tmp_path) -> None:
         torch.nn.init.normal_(p)
     torch.save(src.state_dict(), tmp_path / "small.pth")
     dst = BACKBONES.build({"name": "small_cnn", "width": 8, "pretrained": str(tmp_path / "small.pth")})
-    assert all(torch.equal(a, b) for a, b in zip(src.state_dict().values(), dst.state_dict().values(), strict=True))
+    pairs = zip(src.state_dict().values(), dst.state_dict().values(), strict=True)
+    assert all(torch.equal(a, b) for a, b in pairs)
     with pytest.raises(WeightsError, match="shape mismatches"):
         BACKBONES.build({"name": "small_cnn", "width": 16, "pretrained": str(tmp_path / "small.pth")})
     with pytest.raises(ValueError, match="small_cnn has no ImageNet weights"):
