@@ -76,10 +76,69 @@ def consensus(experts: Sequence[np.ndarray]) -> list[np.ndarray]:
     return out
 
 
+def _smoothed(y: np.ndarray, window: int) -> np.ndarray:
+    """A centred moving average over ``window`` frames (edges padded with the end frames)."""
+    if window <= 1 or len(y) < 3:
+        return y
+    half = window // 2
+    padded = np.concatenate([np.repeat(y[:1], half, 0), y, np.repeat(y[-1:], half, 0)])
+    kernel = np.ones(2 * half + 1) / (2 * half + 1)
+    return np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(y.shape[1])], axis=1)
+
+
+def floored_steps(experts: Sequence[np.ndarray], quantile: float = 0.3, smooth: int = 3) -> list[np.ndarray]:
+    """Per-frame embedding motion above a noise floor, one (M_e - 1,) array per expert.
+
+    The trajectory is smoothed over ``smooth`` frames (jitter of a still scene averages out), then each step's
+    length has the floor subtracted (clamped at 0). The floor is the ``quantile`` of every expert's step
+    lengths pooled: the typical motion of the stillest frames, which the experts' pauses and idle moments set.
+    """
+    steps = [np.linalg.norm(np.diff(_smoothed(y, smooth), axis=0), axis=1) for y in experts]
+    floor = float(np.quantile(np.concatenate(steps), quantile)) if quantile > 0 else 0.0
+    return [np.maximum(s - floor, 0.0) for s in steps]
+
+
+def arc_length_floor(experts: Sequence[np.ndarray], quantile: float = 0.3, smooth: int = 3) -> list[np.ndarray]:
+    """Arc length of the smoothed trajectory counting only motion above the noise floor (:func:`floored_steps`)."""
+    return [
+        _normalised_cumsum(s, i, "arc_length_floor") for i, s in enumerate(floored_steps(experts, quantile, smooth))
+    ]
+
+
+def _cross_average(experts: Sequence[np.ndarray], own: list[np.ndarray]) -> list[np.ndarray]:
+    """Each expert frame's mean of ``own`` coordinates at the frames every expert aligns to it (canonical DTW)."""
+    from foldlab.aligners.dtw import DTW
+
+    if len(experts) == 1:
+        return own
+    grid = DTW(step_pattern="symmetric2").align_many(list(experts), list(experts))
+    out = []
+    for e, y in enumerate(experts):
+        acc = np.zeros(len(y))
+        for f in range(len(experts)):
+            idx = grid[e][f].expert_index(len(y))
+            acc += np.interp(idx, np.arange(len(own[f])), own[f])
+        c = np.maximum.accumulate(acc / len(experts))
+        out.append((c - c[0]) / (c[-1] - c[0]) if c[-1] > c[0] else own[e])
+    return out
+
+
+def consensus_arc(experts: Sequence[np.ndarray], quantile: float = 0.3, smooth: int = 3) -> list[np.ndarray]:
+    """:func:`consensus` over the experts' floored arc lengths instead of their time fractions.
+
+    Frame j of expert e gets the mean, over the experts (e included), of the floored arc-length coordinate of
+    the frame each aligns to j: a pause of one expert does not advance it (its embedding does not move, and
+    the others did not pause there), and one expert's embedding noise is averaged over the others.
+    """
+    return _cross_average(experts, arc_length_floor(experts, quantile, smooth))
+
+
 COORDINATES: dict[str, Coordinate] = {
     "time": time_fraction,
     "arc_length": arc_length,
     "consensus": consensus,
+    "arc_length_floor": arc_length_floor,
+    "consensus_arc": consensus_arc,
 }
 
 

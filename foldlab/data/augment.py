@@ -5,6 +5,10 @@ rotation/translation. Parameters are drawn **once per (demo, camera)** of
 a batch and applied to all of that sequence's time steps: within one camera of one demo the frames then
 differ only by what happened in the scene, which is what the time-contrastive loss must learn, while across
 demos and cameras the network sees varied colours and framings.
+
+Optional **random erasing** (Zhong et al. 2020; off by default, ``erase > 0``) is the exception: it is drawn
+**per image**, a rectangle of random size, place and colour in a random share of the images, so that no single
+region (such as the arms, which move with time in every demo) can carry the whole time signal on its own.
 """
 
 from __future__ import annotations
@@ -70,6 +74,9 @@ class Augment:
         degrees: rotation range of ``RandomAffine`` (+-degrees); 0 (default) with ``translate=0`` switches it
             off (it leaves black borders and resamples a second time).
         translate: translation range of ``RandomAffine`` as a fraction of the side.
+        erase: probability that an image gets one erased rectangle (0, the default, switches erasing off); drawn
+            per image, not per sequence (see the module docstring).
+        erase_scale: area fraction range of the rectangle; erase_ratio: its aspect ratio range (height / width).
     """
 
     def __init__(
@@ -83,6 +90,9 @@ class Augment:
         crop_ratio: tuple[float, float] = (0.9, 1.1),
         degrees: float = 0.0,
         translate: float = 0.0,
+        erase: float = 0.0,
+        erase_scale: tuple[float, float] = (0.02, 0.15),
+        erase_ratio: tuple[float, float] = (0.3, 3.3),
     ) -> None:
         steps: list[v2.Transform] = []
         if tuple(crop_scale) != (1.0, 1.0):
@@ -93,12 +103,39 @@ class Augment:
             steps.append(v2.ColorJitter(brightness=brightness, contrast=contrast, saturation=saturation))
         if hue:
             steps.append(HueRotate(hue))
+        if not 0.0 <= erase <= 1.0:
+            raise FoldlabError(f"Augment: erase={erase!r} must be a probability in [0, 1]")
+        lo, hi = (float(v) for v in erase_scale)
+        if not 0.0 < lo <= hi <= 1.0:
+            raise FoldlabError(f"Augment: erase_scale={tuple(erase_scale)!r} must be an area range 0 < lo <= hi <= 1")
+        rlo, rhi = (float(v) for v in erase_ratio)
+        if not 0.0 < rlo <= rhi:
+            raise FoldlabError(f"Augment: erase_ratio={tuple(erase_ratio)!r} must be a range 0 < lo <= hi")
         self.size = size
         self.transform = v2.Compose(steps) if steps else v2.Identity()  # everything switched off
+        self.erase = float(erase)
+        self.erase_scale = (lo, hi)
+        self.erase_ratio = (rlo, rhi)
 
     def __call__(self, images: torch.Tensor) -> torch.Tensor:
-        """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W)."""
-        return self.transform(images).clamp_(0.0, 1.0)
+        """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W), then erasing."""
+        out = self.transform(images).clamp_(0.0, 1.0)
+        return self._erase(out) if self.erase > 0 else out
+
+    def _erase(self, images: torch.Tensor) -> torch.Tensor:
+        """One rectangle of a random colour in each of a random ``erase`` share of the images (in place)."""
+        n, _, h, w = images.shape
+        hit = torch.rand(n) < self.erase
+        area = torch.empty(n).uniform_(*self.erase_scale) * h * w
+        log_ratio = torch.empty(n).uniform_(math.log(self.erase_ratio[0]), math.log(self.erase_ratio[1]))
+        eh = (area * log_ratio.exp()).sqrt().round().clamp(1, h).long()
+        ew = (area / log_ratio.exp()).sqrt().round().clamp(1, w).long()
+        top = (torch.rand(n) * (h - eh + 1)).long()
+        left = (torch.rand(n) * (w - ew + 1)).long()
+        colour = torch.rand(n, 3, 1, 1, dtype=images.dtype)
+        for i in hit.nonzero()[:, 0].tolist():
+            images[i, :, top[i] : top[i] + eh[i], left[i] : left[i] + ew[i]] = colour[i]
+        return images
 
     def apply_groups(self, images: torch.Tensor, groups: torch.Tensor, seed: int) -> torch.Tensor:
         """Augment ``images`` (B, 3, H, W) with one parameter draw per distinct value of ``groups`` (B,).
@@ -115,4 +152,5 @@ class Augment:
         return out
 
     def __repr__(self) -> str:
-        return f"Augment({self.transform})"
+        erase = f", erase={self.erase}, erase_scale={self.erase_scale}" if self.erase > 0 else ""
+        return f"Augment({self.transform}{erase})"

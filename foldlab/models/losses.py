@@ -1,0 +1,146 @@
+"""Extra terms of the training loss, each off unless configured (``TCNModule(loss_terms=...)``).
+
+The paper's loss is the time-contrastive triplet loss alone. Two label-free terms aim at an embedding of the
+task's state that is shared across demos and cameras, rather than of whatever moves with time in one demo:
+
+* ``cross_view_weight`` (paper §4.1, multi-view TCN): triplets whose positive comes from another camera than
+  the anchor weigh this much more in the triplet mean (1 = the paper's plain mean). Such a positive shows the
+  same moment from elsewhere, so what they pull together is the scene's state, not one view's pixels.
+* ``tcc``: TCC's cycle-back regression (Dwibedi et al. 2019, "Temporal Cycle-Consistency Learning"): for every
+  pair of sequences (demo, camera) of *different* demos in the batch, each frame's soft nearest neighbour in
+  the other sequence must cycle back to the frame itself. Sequences are the batch's sampled time steps of one
+  demo and camera, in time order; the regression target is the frame's rank. Frames of two demos at the same
+  stage are pulled together even where their arms differ, which a within-demo triplet never asks.
+
+``LossTerms.from_spec({"tcc": {"weight": 0.1, "temperature": 0.1}, "cross_view_weight": 2.0})`` builds them;
+``None`` or ``{}`` is the paper's loss exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from foldlab.errors import FoldlabError
+from foldlab.miners.base import Triplets
+
+__all__ = ["LossTerms", "TCCLoss", "tcc_cycle_loss", "weighted_triplet_margin_loss"]
+
+
+def weighted_triplet_margin_loss(
+    embeddings: torch.Tensor, triplets: Triplets, margin: float, camera: torch.Tensor, cross_view_weight: float
+) -> torch.Tensor:
+    """The triplet loss with triplets whose positive is in another camera weighted ``cross_view_weight``.
+
+    ``sum_k w_k [d(a_k, p_k) - d(a_k, n_k) + margin]_+ / sum_k w_k``: with weight 1 the plain mean.
+    """
+    if len(triplets) == 0:
+        return embeddings.float().sum() * 0.0
+    x = embeddings.float()
+    a, p, n = x[triplets.anchor], x[triplets.positive], x[triplets.negative]
+    hinge = torch.relu((a - p).pow(2).sum(-1) - (a - n).pow(2).sum(-1) + margin)
+    other = camera[triplets.anchor] != camera[triplets.positive]
+    w = torch.where(other, float(cross_view_weight), 1.0).to(hinge.dtype)
+    return (w * hinge).sum() / w.sum()
+
+
+def _sequences(demo: torch.Tensor, camera: torch.Tensor, time: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Batch indices of each (demo, camera) sequence in time order (G, S), and each sequence's demo (G,).
+
+    Sequences of another length than the most common one (a demo drawn twice in a batch) are left out.
+    """
+    key = demo.long() * (int(camera.max()) + 1) + camera.long()
+    groups, counts = torch.unique(key, return_counts=True)
+    length = int(torch.mode(counts).values)
+    rows = []
+    for g in groups[counts == length].tolist():
+        idx = (key == g).nonzero()[:, 0]
+        rows.append(idx[torch.argsort(time[idx], stable=True)])
+    seq = torch.stack(rows) if rows else torch.empty(0, length, dtype=torch.long)
+    return seq, demo[seq[:, 0]] if rows else demo[:0]
+
+
+def tcc_cycle_loss(
+    embeddings: torch.Tensor, demo: torch.Tensor, camera: torch.Tensor, time: torch.Tensor,
+    temperature: float = 0.1, variance_lambda: float = 1e-3,
+) -> torch.Tensor:
+    """TCC's cycle-back regression loss over every ordered pair of sequences of different demos.
+
+    For frame i of sequence u and sequence v: ``alpha = softmax_j(-|u_i - v_j|^2 / T)``, ``v~ = sum_j alpha_j v_j``,
+    ``beta = softmax_k(-|v~ - u_k|^2 / T)``, ``mu = sum_k beta_k k``, ``var = sum_k beta_k (k - mu)^2``; the loss
+    is ``(i - mu)^2 / var + variance_lambda * log var``, averaged over (u, v, i). Zero (connected to the graph)
+    when the batch has no two demos.
+    """
+    seq, seq_demo = _sequences(demo, camera, time)
+    if len(seq) < 2 or seq.shape[1] < 2:
+        return embeddings.float().sum() * 0.0
+    x = embeddings.float()[seq]  # (G, S, d)
+    g, s, _ = x.shape
+    d_uv = torch.cdist(x[:, None].expand(g, g, s, -1), x[None].expand(g, g, s, -1)).pow(2)  # (u, v, i, j)
+    alpha = torch.softmax(-d_uv / temperature, dim=-1)
+    soft = alpha @ x[None].expand(g, g, s, -1)  # (u, v, i, d): u_i's soft nearest neighbour in v
+    d_back = torch.cdist(soft, x[:, None].expand(g, g, s, -1)).pow(2)  # (u, v, i, k)
+    beta = torch.softmax(-d_back / temperature, dim=-1)
+    k = torch.arange(s, dtype=x.dtype, device=x.device)
+    mu = beta @ k
+    var = (beta * (k - mu[..., None]).pow(2)).sum(-1).clamp_min(1e-6)
+    per = (k - mu).pow(2) / var + variance_lambda * var.log()  # target of (u, v, i) is i
+    pairs = seq_demo[:, None] != seq_demo[None, :]
+    if not bool(pairs.any()):
+        return embeddings.float().sum() * 0.0
+    return per[pairs].mean()
+
+
+@dataclass(frozen=True)
+class TCCLoss:
+    """The ``tcc`` term: ``weight * tcc_cycle_loss(...)``."""
+
+    weight: float = 0.1
+    temperature: float = 0.1
+    variance_lambda: float = 1e-3
+
+    def __call__(self, embeddings: torch.Tensor, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        return self.weight * tcc_cycle_loss(
+            embeddings, batch["demo"], batch["camera"], batch["time"], self.temperature, self.variance_lambda
+        )
+
+
+@dataclass(frozen=True)
+class LossTerms:
+    """The configured extra terms: ``cross_view_weight`` of the triplet mean and an optional TCC term."""
+
+    cross_view_weight: float = 1.0
+    tcc: TCCLoss | None = None
+
+    @classmethod
+    def from_spec(cls, spec: Mapping[str, Any] | None) -> LossTerms:
+        if spec is None:
+            return cls()
+        if not isinstance(spec, Mapping):
+            raise FoldlabError(f"loss_terms: expected a mapping such as {{tcc: {{weight: 0.1}}}}; got {spec!r}")
+        unknown = sorted(set(spec) - {"cross_view_weight", "tcc"})
+        if unknown:
+            raise FoldlabError(f"loss_terms: unknown term(s) {unknown}; accepted: cross_view_weight, tcc")
+        cvw = float(spec.get("cross_view_weight", 1.0))
+        if not cvw > 0:
+            raise FoldlabError(f"loss_terms.cross_view_weight must be > 0 (1 = the paper's mean); got {cvw}")
+        tcc = spec.get("tcc")
+        if tcc is not None and tcc is not False:
+            opts = {} if tcc is True else dict(tcc)
+            bad = sorted(set(opts) - {"weight", "temperature", "variance_lambda"})
+            if bad:
+                raise FoldlabError(f"loss_terms.tcc: unknown option(s) {bad}; accepted: weight, temperature, "
+                                   "variance_lambda")
+            tcc = TCCLoss(**{k: float(v) for k, v in opts.items()})
+            if not (tcc.weight >= 0 and tcc.temperature > 0 and tcc.variance_lambda >= 0):
+                raise FoldlabError(f"loss_terms.tcc: weight >= 0, temperature > 0, variance_lambda >= 0; got {tcc}")
+        else:
+            tcc = None
+        return cls(cross_view_weight=cvw, tcc=tcc)
+
+    @property
+    def active(self) -> bool:
+        return self.cross_view_weight != 1.0 or self.tcc is not None
