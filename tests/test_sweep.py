@@ -449,8 +449,12 @@ def test_workers_stopping_together_leave_whole_result_files(tmp_path):
     )
     sweep = _write(
         tmp_path / "s.yaml",
-        _spec(tmp_path, {"model.lr": [1, 2, 3], "model.margin": [0.1, 0.2]},
-              objective={"function": "fast_objective:objective"}, plots=False),
+        _spec(
+            tmp_path,
+            {"model.lr": [1, 2, 3], "model.margin": [0.1, 0.2]},
+            objective={"function": "fast_objective:objective"},
+            plots=False,
+        ),
     )
     sys.path.insert(0, str(tmp_path))
     try:
@@ -461,8 +465,13 @@ def test_workers_stopping_together_leave_whole_result_files(tmp_path):
     _read_results_whole(out, 6)
     start = time.time() + 4.0  # time for both to import foldlab and load the study
     writers = [
-        subprocess.Popen([sys.executable, "-c", _RESULTS_WRITER, str(sweep), str(start), "60"], cwd=tmp_path,
-                         env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        subprocess.Popen(
+            [sys.executable, "-c", _RESULTS_WRITER, str(sweep), str(start), "60"],
+            cwd=tmp_path,
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
         for _ in range(2)
     ]
     reads = 0
@@ -495,6 +504,97 @@ def test_cli_dry_run_and_report(tmp_path, capsys):
     with pytest.raises(SweepError, match="no study 's' in journal:.*run the sweep first"):
         command.run(parser.parse_args(["--config", str(sweep), "--report"]))
     assert not (tmp_path / "out" / "results.md").exists()
+
+
+# ------------------------------------------------------------------------------ plots, seeds
+
+
+def test_report_draws_optunas_plots_linked_from_results(tmp_path):
+    import argparse
+
+    from foldlab.commands import sweep as command
+
+    raw = _spec(tmp_path, {"model.lr": [0.1, 0.2], "model.margin": [0.1, 0.4]}, study_name="p")
+    sweep = _write(tmp_path / "p.yaml", raw)
+    spec = load_sweep(sweep)
+    objective = lambda t, c, d, s: c["model"]["lr"] * 10 + c["model"]["margin"]  # noqa: E731
+    run_sweep(spec, trial_function=objective, write_results=False, log=_quiet)
+    out = tmp_path / "out"
+    assert not (out / "plots").exists()
+    parser = argparse.ArgumentParser()
+    command.configure(parser)
+    assert command.run(parser.parse_args(["--config", str(sweep), "--report"])) == 0  # on the existing study
+    for name in ("history", "parallel_coordinate", "param_importances", "slice"):
+        assert (out / "plots" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        html = (out / "plots" / f"{name}.html").read_text()
+        assert 'src="plotly.min.js"' in html  # offline: the bundle sits beside the pages
+    assert (out / "plots" / "plotly.min.js").stat().st_size > 1_000_000
+    md = (out / "results.md").read_text()
+    assert "[html](plots/history.html), [png](plots/history.png)" in md
+    assert "slices: [html](plots/slice.html)" in md and "![optimization history](plots/history.png)" in md
+
+
+def _fake_evaluation(seed: int) -> dict:
+    """A metrics.json as the evaluation writes it (the parts a trial records)."""
+    return {
+        "rows": {
+            "nominal": {
+                "verdict": {"status": "pass" if seed < 2 else "fail"},
+                "method": {"mae": {"mean": 0.1 + 0.01 * seed}, "spearman": {"mean": 0.9}},
+            },
+            "fake_fold": {
+                "verdict": {"status": "reported"},
+                "method": {"rise_after_progress": {"mean": 0.2}},
+            },
+            "all": {"verdict": {"status": "-"}, "method": {"mae": {"mean": 0.2}}},
+        },
+        "embedding": {"align_kendall": 0.5 + seed / 10, "probe_demos": 3},
+    }
+
+
+def test_seeds_sweep_gives_mean_and_spread_of_every_verdict_and_metric(tmp_path):
+    from foldlab.sweep.record import record_evaluation
+
+    def objective(trial, config, trial_dir, spec):
+        seed = config["seed_everything"]
+        record_evaluation(trial, _fake_evaluation(seed))
+        return 1.0 + seed + config["model"]["margin"]
+
+    space = {
+        "recipe": {"map": {"a": {"model.margin": 0.1}, "b": {"model.margin": 0.4}}},
+        "seed": {"map": {s: {"seed_everything": s, "data.seed": s} for s in range(3)}},
+    }
+    spec = parse_sweep(_spec(tmp_path, space, seeds="seed", plots=False), base_config={})
+    res = run_sweep(spec, trial_function=objective, log=_quiet).results
+    rows = list(csv.DictReader(res.csv.open()))
+    assert len(rows) == 6 and {r["verdict/nominal"] for r in rows} == {"pass", "fail"}
+    assert {r["passed"] for r in rows} == {"0", "1"} and "embedding/align_kendall" in rows[0]
+    stats = {(r["group"], r["quantity"]): r for r in csv.DictReader(res.seeds_csv.open())}
+    b = {q: stats[("recipe=b", q)] for g, q in stats if g == "recipe=b"}
+    assert float(b["val/frac_pos_closer"]["mean"]) == pytest.approx(2.4)
+    assert float(b["val/frac_pos_closer"]["std"]) == pytest.approx(1.0)
+    assert (b["val/frac_pos_closer"]["n"], b["val/frac_pos_closer"]["seeds"]) == ("3", "0 1 2")
+    assert float(b["verdict/nominal"]["mean"]) == pytest.approx(2 / 3)
+    assert float(b["passed"]["mean"]) == pytest.approx(2 / 3)
+    assert float(b["nominal/mae"]["mean"]) == pytest.approx(0.11)
+    assert float(b["nominal/mae"]["std"]) == pytest.approx(0.01)
+    assert float(b["embedding/align_kendall"]["mean"]) == pytest.approx(0.6)
+    assert "verdict/fake_fold" in b and b["verdict/fake_fold"]["n"] == "0"  # reported: no threshold, no rate
+    md = res.markdown.read_text()
+    section = md[md.index("## Over seeds (`seed`)") :]
+    assert section.index("recipe=b (3 seeds)") < section.index("recipe=a (3 seeds)")  # best mean first
+    assert "| val/frac_pos_closer | 2.4 ± 1 | 2.1 ± 1 |" in section
+    assert "| nominal/mae | 0.11 ± 0.01 | 0.11 ± 0.01 |" in section
+
+
+def test_shipped_seeds_sweep_file():
+    seeds = load_sweep(REPO / "configs" / "sweep" / "seeds.yaml")
+    assert (seeds.seeds, seeds.evaluate_split, seeds.space.size) == ("seed", "test", 3)
+    assert seeds.space.overrides({"seed": 2}) == {"seed_everything": 2, "data.seed": 2}
+    with pytest.raises(SweepError, match="seeds: 'sed' is not a parameter of the space"):
+        parse_sweep({"space": {"model.lr": [0.1]}, "seeds": "sed"}, Path("s.yaml"), base_config={})
+    with pytest.raises(SweepError, match="evaluate.split: expected one of val, test, got 'train'"):
+        parse_sweep({"space": {"model.lr": [0.1]}, "evaluate": {"split": "train"}}, base_config={})
 
 
 # ------------------------------------------------------------------------------ pruning (Lightning)
@@ -725,3 +825,38 @@ def test_trial_selected_on_a_progress_metric_of_the_val_split(tmp_path, tiny_dat
     metrics = json.loads((tmp_path / "out" / "trial_0" / "evaluation" / "metrics.json").read_text())
     assert metrics["dataset"]["split"] == "val"
     assert outcome.results.best_value == pytest.approx(metrics["rows"]["all"]["method"]["spearman"]["mean"])
+
+
+@pytest.mark.slow
+def test_seeds_sweep_of_real_trials_records_their_test_split_evaluation(tmp_path, tiny_dataset):
+    seeds = {"map": {s: {"seed_everything": s, "data.seed": s} for s in (0, 1)}}
+    sweep = _tiny_training_sweep(
+        tmp_path,
+        tiny_dataset,
+        space={"seed": seeds},
+        seeds="seed",
+        evaluate={"split": "test"},
+        plots=False,
+        storage=f"journal:{tmp_path / 'journal.log'}",
+    )
+    outcome = run_sweep(load_sweep(sweep), log=_quiet)
+    assert sorted(outcome.completed) == [0, 1], outcome
+    study = optuna.load_study(study_name="tiny", storage=open_storage(f"journal:{tmp_path / 'journal.log'}"))
+    evaluations = []
+    for t in study.trials:
+        metrics = json.loads(
+            (tmp_path / "out" / f"trial_{t.number}" / "evaluation_test" / "metrics.json").read_text()
+        )
+        assert metrics["dataset"]["split"] == "test"
+        assert t.user_attrs["foldlab:verdicts"] == {
+            s: r["verdict"]["status"] for s, r in metrics["rows"].items() if s != "all"
+        }
+        assert t.user_attrs["foldlab:metrics"]["all/mae"] == pytest.approx(
+            metrics["rows"]["all"]["method"]["mae"]["mean"]
+        )
+        evaluations.append(metrics)
+    stats = {r["quantity"]: r for r in csv.DictReader((tmp_path / "out" / "seeds.csv").open())}
+    maes = [m["rows"]["all"]["method"]["mae"]["mean"] for m in evaluations]
+    assert float(stats["all/mae"]["mean"]) == pytest.approx(sum(maes) / 2)
+    assert stats["all/mae"]["n"] == "2" and stats["all/mae"]["group"] == "all"
+    assert "## Over seeds (`seed`)" in (tmp_path / "out" / "results.md").read_text()

@@ -90,7 +90,9 @@ def group_over_seeds(
 
     ``verdicts`` (scenarios, columns ``verdict/<scenario>``) and ``metrics`` (columns) are the recorded ones.
     """
-    done = [r for r in rows if r["state"] == "complete" and r.get(metric) is not None]
+    done = sorted(
+        (r for r in rows if r["state"] == "complete" and r.get(metric) is not None), key=lambda r: r["trial"]
+    )
     others = [p for p in params if p != seed_param]
     verdicts, metrics = list(verdicts), list(metrics)
     groups: dict[str, list[Mapping[str, Any]]] = {}
