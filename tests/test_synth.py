@@ -338,7 +338,8 @@ def test_unseen_location_is_never_drawn_in_training() -> None:
         assert TRAIN.light[0] <= s.info["lighting"]["level"] <= TRAIN.light[1]
     for s in unseen:
         assert max(abs(c - 1.0) for c in s.info["lighting"]["cast_bgr"]) >= SHIFTED.cast[0]
-        assert s.info["lighting"]["level"] > TRAIN.light[1] and s.info["shirt"]["outline"] == "tee"
+        assert s.info["lighting"]["level"] < TRAIN.light[0] and s.info["shirt"]["outline"] == "tee"
+        assert max(g[16, 16].max() for g in s.gains) < min(t.gains[0][16, 16].min() for t in train)
 
 
 def test_shifted_look_lies_outside_every_training_range() -> None:

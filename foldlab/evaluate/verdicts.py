@@ -62,7 +62,7 @@ RULE_TEXT: dict[str, str] = {
     "none": "no rule for this scenario",
 }
 
-# The paper's sentences (§6.2, unless said) about each case, which its rule follows: a reader checks the rule
+# The paper's sentences (§6.2; nominal: §7) about each case, which its rule follows: a reader checks the rule
 # against them. docs/EVALUATION.md quotes the same.
 _VARIATIONS = (
     "We test this in multiple ways: we fold the task by lying out the shirt diagonally, undo, and repeat "
@@ -81,7 +81,7 @@ _METHODS = (
 )
 CASE_PAPER: dict[str, str] = {
     "nominal": (
-        "(§7) We find that the process monitoring metric assigns correct progression values on meaningful "
+        "We find that the process monitoring metric assigns correct progression values on meaningful "
         "moments during task execution."
     ),
     "distractors": _DISTRACTORS,

@@ -24,7 +24,7 @@ class Case:
 
 
 CASES: tuple[Case, ...] = (
-    Case("nominal", "steady", "the experts' script: pick up and flatten, three folds, put down", "§5"),
+    Case("nominal", "steady", "the experts' script: pick up and flatten, three folds, put down", "§7"),
     Case("distractors", "steady", "static objects on the table", "§6.2, Fig. 10a"),
     Case("random_motion", "no_rise", "hands wander and never touch the cloth", "§6.2, Fig. 10b"),
     Case("fake_fold", "no_rise", "the folds' hand trajectories above an unchanged cloth", "§6.2, Fig. 10c"),
@@ -41,9 +41,9 @@ CASES: tuple[Case, ...] = (
     Case("flatten_long", "steady", "long extra flattening with no change of state", "§6.2 (variations)"),
     Case("other_method", "method", "folds made with the shirt lifted in the air", "§6.2, Fig. 11a"),
     Case("two_steps", "late", "two folds instead of three, ending fully folded", "§6.2, Fig. 11b"),
-    Case("quality_small", "quality", "a sloppy fold: a small disruption of the result", "§6.2, Fig. 11f"),
-    Case("quality_large", "quality", "a fold that misses: a large disruption of the result", "Fig. 11e"),
-    Case("unseen_location", "steady", "a table surface and lighting never seen in training", "Fig. 10a"),
+    Case("quality_small", "quality", "a sloppy fold: a small disruption", "§6.2, Fig. 11f"),
+    Case("quality_large", "quality", "a fold that misses: a large disruption", "§6.2, Fig. 11e"),
+    Case("unseen_location", "steady", "a table surface and light never seen in training", "§6.2, Fig. 10a"),
 )
 
 # Names that older datasets (and foldlab versions) wrote, and the case they meant. ``fewer_folds`` was the

@@ -1,9 +1,10 @@
 """The ranges a demo's look is drawn from: the training look, and a shifted one outside every training range.
 
 Every training, validation and in-distribution test demo draws from ``TRAIN``. ``SHIFTED`` (``foldlab
-synth --preset shifted``, issue 11 item 4) draws every one of these outside ``TRAIN``'s ranges, and draws
-the shirt another way; ``UNSEEN_LOCATION`` (the ``unseen_location`` test case) is ``TRAIN`` with only the
-table and the lighting of ``SHIFTED``, which no training demo ever draws.
+synth --preset shifted``, issue 11 item 4) draws every one of these outside ``TRAIN``'s ranges (a camera's
+final per-channel gain too: 0.70-1.30 in training, 0.28-0.68 shifted), and draws the shirt another way;
+``UNSEEN_LOCATION`` (the ``unseen_location`` test case) is ``TRAIN`` with only the table and the lighting of
+``SHIFTED``, which no training demo ever draws.
 
 =====================  ======================================  ===========================================
 what                   training (``TRAIN``)                    shifted (``SHIFTED``)
@@ -12,8 +13,8 @@ cameras                front, left, behind-right; table fills  right side, top-d
                        the frame (4 corners visible)           edges and rolled 90 deg, from behind (180
                                                                deg, stronger perspective)
 resolution             128 px (default preset), 64 (quick)     160 px
-light level            0.8 - 1.15                              0.55 - 0.7
-white balance          +-8% per camera, +-5% per channel       a colour cast of 22-30% on one channel
+light level            0.8 - 1.15                              0.5 - 0.6 (dim)
+white balance          +-8% per camera, +-5% per channel       the same, one channel cut by 28-36%
 side light             none                                    a lamp gradient of 30-45% across the frame
 vignetting             10 - 30%                                40 - 55%
 sensor noise (sigma)   1.5 - 4                                 5 - 7
@@ -41,7 +42,7 @@ class Look:
     name: str
     cameras: str = "train"  # a camera set of render.CAMERA_SETS
     light: Range = (0.8, 1.15)
-    cast: Range = (0.0, 0.0)  # strength of a colour cast on one channel (0: none)
+    cast: Range = (0.0, 0.0)  # a coloured light: one channel's gain cut by this share (0: none)
     side_light: Range = (0.0, 0.0)  # lamp gradient across the frame (0: none)
     vignette: Range = (0.1, 0.3)
     noise: Range = (1.5, 4.0)
@@ -60,8 +61,8 @@ TRAIN = Look("train")
 SHIFTED = Look(
     "shifted",
     cameras="shifted",
-    light=(1.22, 1.35),
-    cast=(0.22, 0.30),
+    light=(0.5, 0.6),
+    cast=(0.28, 0.36),
     side_light=(0.30, 0.45),
     vignette=(0.40, 0.55),
     noise=(5.0, 7.0),

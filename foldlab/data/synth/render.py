@@ -266,9 +266,8 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int, l
     r2 = ((xx - size / 2) ** 2 + (yy - size / 2) ** 2) / (size / 2) ** 2
     lighting: dict[str, Any] = {"level": round(float(light), 4)}
     if look.cast[1] > 0:  # one colour cast and one lamp for the whole scene, as a room's light would be
-        channel, sign = int(rng.integers(3)), float(rng.choice([-1.0, 1.0]))
         cast = np.ones(3)
-        cast[channel] += sign * rng.uniform(*look.cast)
+        cast[int(rng.integers(3))] -= rng.uniform(*look.cast)  # a coloured light: one channel dimmed
         lighting["cast_bgr"] = [round(float(c), 4) for c in cast]
     if look.side_light[1] > 0:
         lamp_dir, lamp = rng.uniform(0, 2 * math.pi), rng.uniform(*look.side_light)
