@@ -1,0 +1,82 @@
+"""The off-track alarm: frames unlike any expert's at the matched point score high, normal demos do not,
+the calibrated threshold gives the false-alarm rate asked, and the stream says what the offline score says."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from foldlab.alarm import OffTrackAlarm, alarm_roc
+from foldlab.errors import FoldlabError
+from foldlab.progress import ProgressEstimator
+
+D = 8
+
+
+def _path(n: int, rng: np.random.Generator, noise: float = 0.05) -> np.ndarray:
+    """One camera of a demo walking a fixed curve in embedding space, at its own speed, with noise."""
+    s = np.sort(rng.uniform(0, 1, n))
+    s = (s - s[0]) / (s[-1] - s[0])
+    base = np.stack([np.cos(3 * s + k) * (1 + k / D) for k in range(D)], axis=1)
+    return (base + rng.normal(0, noise, base.shape))[None]
+
+
+class _Demo:
+    def __init__(self, scenario: str, n: int, off: tuple[int, int] | None = None) -> None:
+        self.meta = {"scenario": scenario}
+        if off is not None:
+            self.meta["off_track"] = [{"start": off[0], "end": off[1]}]
+        self.num_frames = n
+
+
+@pytest.fixture(scope="module")
+def alarm() -> OffTrackAlarm:
+    rng = np.random.default_rng(0)
+    experts = [_path(60 + 5 * k, rng) for k in range(3)]
+    est = ProgressEstimator(experts, aligner={"name": "progress_dtw", "max_step": 3})
+    a = OffTrackAlarm(est, window=3)
+    a.calibrate([_path(70, rng) for _ in range(6)], rate=0.05)
+    return a
+
+
+def test_off_track_frames_score_high_and_normal_ones_do_not(alarm: OffTrackAlarm) -> None:
+    rng = np.random.default_rng(1)
+    normal = _path(80, rng)
+    off = _path(80, rng)
+    off[0, 40:] = rng.normal(0, 1.5, (40, D))  # from frame 40 the demo leaves the experts' curve
+    s_normal, s_off = alarm.scores(normal), alarm.scores(off)
+    assert s_off[45:].mean() > 3 * s_normal.mean()
+    assert alarm.off_track(s_off[45:]).mean() > 0.9
+    assert alarm.off_track(s_normal).mean() < 0.2
+    report = alarm_roc(alarm, [(_Demo("nominal", 80), s_normal), (_Demo("random_motion", 80, (40, 79)), s_off)])
+    assert report["roc_auc"] > 0.95 and report["on_track_frames"] == 80 and report["off_track_frames"] == 40
+    assert 0.0 <= report["false_alarm_rate"] < 0.2
+
+
+def test_calibration_gives_the_rate_asked_on_the_calibration_demos(alarm: OffTrackAlarm) -> None:
+    rng = np.random.default_rng(2)
+    normal = [_path(70, rng) for _ in range(6)]
+    a = OffTrackAlarm(alarm.estimator, window=3, reference=alarm.reference)
+    for rate in (0.02, 0.1, 0.3):
+        a.calibrate(normal, rate)
+        observed = np.mean(np.concatenate([a.off_track(a.scores(d)) for d in normal]))
+        assert abs(observed - rate) < 0.01
+
+
+def test_stream_equals_offline_scores(alarm: OffTrackAlarm) -> None:
+    demo = _path(50, np.random.default_rng(3))
+    progress, scores = alarm.estimator.stream(), alarm.stream()
+    streamed = []
+    for t in range(demo.shape[1]):
+        progress.update(demo[:, t])
+        streamed.append(scores.update(demo[:, t], progress.last))
+    np.testing.assert_allclose(streamed, alarm.scores(demo), rtol=1e-9, atol=1e-12)
+
+
+def test_bad_options_are_clear_errors(alarm: OffTrackAlarm) -> None:
+    with pytest.raises(FoldlabError, match="false-alarm rate"):
+        alarm.calibrate([_path(30, np.random.default_rng(4))], rate=1.5)
+    with pytest.raises(FoldlabError, match="window"):
+        OffTrackAlarm(alarm.estimator, window=0)
+    with pytest.raises(FoldlabError, match="threshold"):
+        OffTrackAlarm(alarm.estimator, reference=1.0).off_track(np.zeros(3))
