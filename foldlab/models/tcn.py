@@ -22,6 +22,7 @@ from torch import nn
 from foldlab.errors import FoldlabError
 from foldlab.miners.base import Miner, Triplets
 from foldlab.models.head import EmbeddingHead
+from foldlab.models.losses import LossTerms, weighted_triplet_margin_loss
 from foldlab.registry import BACKBONES, MINERS, BackboneSpec, MinerSpec
 
 __all__ = ["LR_SCHEDULES", "TCN", "TCNModule", "lr_factor", "triplet_margin_loss"]
@@ -136,6 +137,10 @@ class TCNModule(L.LightningModule):
         image_size: the square frame size the model is trained at; evaluation resizes frames to it, and
             training refuses batches of another size.
         channels_last: channels-last memory format (faster convolutions on GPUs with AMP).
+        loss_terms: extra label-free loss terms (:mod:`foldlab.models.losses`), off by default:
+            ``{cross_view_weight: 2.0}`` weighs triplets with a positive from another camera more,
+            ``{tcc: {weight: 0.1, temperature: 0.1}}`` adds TCC's cycle-consistency across the batch's demos
+            (logged as ``{train,val}/tcc_loss``; ``/loss`` stays the triplet loss, comparable across configs).
 
     The miner's curriculum follows ``global_step / trainer.estimated_stepping_batches``. Validation mines
     at progress 0 (the paper's strict semi-hard triplets), so that ``val/loss`` compares across epochs.
@@ -160,6 +165,7 @@ class TCNModule(L.LightningModule):
         pooling: str = "soft_argmax",
         image_size: int = 64,
         channels_last: bool = False,
+        loss_terms: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -181,6 +187,7 @@ class TCNModule(L.LightningModule):
             pooling=pooling,
         )
         self.model = TCN(net, head, channels_last=channels_last)
+        self.loss_terms = LossTerms.from_spec(loss_terms)
         built = MINERS.build(miner)
         if not isinstance(built, Miner) and not callable(getattr(built, "mine", None)):
             raise TypeError(f"TCNModule: miner {miner!r} built {type(built).__name__}, which has no mine()")
@@ -225,9 +232,19 @@ class TCNModule(L.LightningModule):
             embeddings.detach(), batch["demo"], batch["time"],
             eps=float(self.hparams.eps_seconds), margin=float(self.hparams.margin),
         )
-        loss = triplet_margin_loss(embeddings, triplets, float(self.hparams.margin))
+        terms = self.loss_terms
+        if terms.cross_view_weight != 1.0:
+            loss = weighted_triplet_margin_loss(
+                embeddings, triplets, float(self.hparams.margin), batch["camera"], terms.cross_view_weight
+            )
+        else:
+            loss = triplet_margin_loss(embeddings, triplets, float(self.hparams.margin))
         train = stage == "train"
         logs = {f"{stage}/loss": loss.detach()}
+        if terms.tcc is not None:
+            tcc = terms.tcc(embeddings, batch)
+            logs[f"{stage}/tcc_loss"] = tcc.detach()
+            loss = loss + tcc
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
         for key, value in logs.items():
             self.log(

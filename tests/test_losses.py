@@ -1,0 +1,78 @@
+"""Issue 11.1's label-free training terms (foldlab.models.losses) and random erasing (foldlab.data.augment)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from foldlab.errors import FoldlabError
+from foldlab.miners.base import Triplets
+from foldlab.models.losses import LossTerms, tcc_cycle_loss, weighted_triplet_margin_loss
+from foldlab.models.tcn import triplet_margin_loss
+
+
+def _batch(n_demos: int = 3, steps: int = 6, cams: int = 2) -> dict[str, torch.Tensor]:
+    shape = (n_demos, steps, cams)
+    demo = torch.arange(n_demos)[:, None, None].expand(shape).reshape(-1)
+    time = torch.arange(steps, dtype=torch.float32)[None, :, None].expand(shape).reshape(-1)
+    camera = torch.arange(cams)[None, None, :].expand(shape).reshape(-1)
+    return {"demo": demo, "time": time, "camera": camera}
+
+
+def test_tcc_is_low_for_aligned_demos_and_high_for_unrelated_ones() -> None:
+    b = _batch()
+    gen = torch.Generator().manual_seed(0)
+    t = b["time"] / 5.0
+    aligned = torch.stack([torch.cos(2.0 * t), torch.sin(2.0 * t)], 1)  # every demo the same path in time
+    aligned = aligned + 0.01 * torch.randn(aligned.shape, generator=gen)
+    unrelated = torch.randn(aligned.shape, generator=gen)  # no frame of one demo matches one of another
+    low = tcc_cycle_loss(aligned, b["demo"], b["camera"], b["time"], temperature=0.01)
+    high = tcc_cycle_loss(unrelated, b["demo"], b["camera"], b["time"], temperature=0.01)
+    assert float(low) < 0.5 < float(high)
+
+
+def test_tcc_has_gradients_and_is_zero_with_one_demo() -> None:
+    b = _batch()
+    x = torch.randn(len(b["demo"]), 8, requires_grad=True)
+    loss = tcc_cycle_loss(x, b["demo"], b["camera"], b["time"])
+    loss.backward()
+    assert torch.isfinite(loss) and x.grad is not None and float(x.grad.abs().sum()) > 0
+    one = _batch(n_demos=1)
+    y = torch.randn(len(one["demo"]), 8, requires_grad=True)
+    zero = tcc_cycle_loss(y, one["demo"], one["camera"], one["time"])
+    assert float(zero.detach()) == 0.0 and zero.requires_grad  # connected to the graph (DDP sees every parameter)
+
+
+def test_cross_view_weight_one_is_the_plain_triplet_loss_and_weights_other_cameras() -> None:
+    b = _batch(n_demos=1, steps=3, cams=2)  # batch order (step, camera): index = 2 * step + camera
+    x = torch.randn(6, 4, generator=torch.Generator().manual_seed(1))
+    trip = Triplets(anchor=torch.tensor([0, 0]), positive=torch.tensor([1, 2]), negative=torch.tensor([4, 5]))
+    plain = triplet_margin_loss(x, trip, 5.0)
+    torch.testing.assert_close(weighted_triplet_margin_loss(x, trip, 5.0, b["camera"], 1.0), plain)
+    # positive 1 is in the other camera (weight 3), positive 2 in the anchor's own (weight 1)
+    hinge = [torch.relu((x[0] - x[p]).pow(2).sum() - (x[0] - x[n]).pow(2).sum() + 5.0) for p, n in ((1, 4), (2, 5))]
+    expected = (3.0 * hinge[0] + hinge[1]) / 4.0
+    torch.testing.assert_close(weighted_triplet_margin_loss(x, trip, 5.0, b["camera"], 3.0), expected)
+
+
+def test_loss_terms_spec() -> None:
+    assert not LossTerms.from_spec(None).active and not LossTerms.from_spec({}).active
+    terms = LossTerms.from_spec({"tcc": {"weight": 0.5}, "cross_view_weight": 2})
+    assert terms.active and terms.tcc is not None and terms.tcc.weight == 0.5 and terms.cross_view_weight == 2.0
+    with pytest.raises(FoldlabError, match="unknown term"):
+        LossTerms.from_spec({"tcc_weight": 1.0})
+    with pytest.raises(FoldlabError, match="tcc: unknown option"):
+        LossTerms.from_spec({"tcc": {"temp": 1.0}})
+
+
+def test_tcn_module_trains_a_step_with_the_terms() -> None:
+    from foldlab.models.tcn import TCNModule
+
+    m = TCNModule(conv_channels=(8, 8, 8, 8), fc_dim=16, embedding_dim=8, eps_seconds=1.0,
+                  loss_terms={"tcc": {"weight": 1.0}, "cross_view_weight": 2.0})
+    b = _batch(n_demos=2, steps=4, cams=2)
+    b["images"] = torch.rand(len(b["demo"]), 3, 64, 64)
+    m.log = lambda *a, **k: None  # no trainer attached
+    loss = m._step(b, "train")
+    loss.backward()
+    assert torch.isfinite(loss) and any(p.grad is not None for p in m.parameters())
