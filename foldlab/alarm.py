@@ -11,9 +11,9 @@ the distance to the nearest matched expert frame (on track, at least one expert 
 ``reference``, the median of the same distance measured on the experts themselves (each expert streamed
 against the others, leave-one-out): a score of 1 means "as far from the experts as they are from each
 other". The nearest expert beat the median over experts and a per-stage reference in a screening on the
-quickstart model (ROC AUC 0.85 vs 0.84 and 0.80 on fake-fold and random-motion frames). Everything is causal: a monitor can raise the alarm at the frame it happens. The threshold is
-set on demos the user calls normal (the val split) for the false-alarm rate the user asks
-(:meth:`OffTrackAlarm.calibrate`).
+quickstart model (ROC AUC 0.85 vs 0.84 and 0.80 on fake-fold and random-motion frames). Everything is
+causal: a monitor can raise the alarm at the frame it happens. The threshold is set on demos the user calls
+normal (the val split) for the false-alarm rate the user asks (:meth:`OffTrackAlarm.calibrate`).
 """
 
 from __future__ import annotations
@@ -39,8 +39,14 @@ class OffTrackAlarm:
         reference: the experts' own distance scale (computed from the experts when None).
     """
 
-    def __init__(self, estimator: Any, *, window: int = 3, threshold: float | None = None,
-                 reference: float | None = None) -> None:
+    def __init__(
+        self,
+        estimator: Any,
+        *,
+        window: int = 3,
+        threshold: float | None = None,
+        reference: float | None = None,
+    ) -> None:
         if int(window) < 1:
             raise FoldlabError(f"alarm window: {window!r}; expected a number of frames >= 1")
         self.estimator = estimator
@@ -101,8 +107,10 @@ class OffTrackAlarm:
     def off_track(self, scores: np.ndarray) -> np.ndarray:
         """Frames whose score is above the calibrated threshold (bool)."""
         if self.threshold is None:
-            raise FoldlabError("the alarm has no threshold yet: calibrate it on normal demos "
-                               "(OffTrackAlarm.calibrate) or give threshold=")
+            raise FoldlabError(
+                "the alarm has no threshold yet: calibrate it on normal demos "
+                "(OffTrackAlarm.calibrate) or give threshold="
+            )
         return np.asarray(scores) > self.threshold
 
     def calibrate(self, normal: Sequence[np.ndarray], rate: float = 0.05) -> float:
@@ -117,12 +125,16 @@ class OffTrackAlarm:
         return self.threshold
 
     def stream(self) -> AlarmStream:
-        """Streaming scores: ``AlarmStream.update(embedding, details)`` after each ``ProgressStream.update``."""
+        """Streaming scores: call ``AlarmStream.update(embedding, details)`` after each progress update."""
         return AlarmStream(self)
 
     def record(self) -> dict[str, Any]:
-        return {"window": self.window, "reference": self.reference, "threshold": self.threshold,
-                "rate": self.rate}
+        return {
+            "window": self.window,
+            "reference": self.reference,
+            "threshold": self.threshold,
+            "rate": self.rate,
+        }
 
 
 class AlarmStream:
@@ -160,8 +172,9 @@ def off_track_frames(demo: Any) -> np.ndarray | None:
     return mask
 
 
-def alarm_roc(alarm: OffTrackAlarm, scored: Sequence[tuple[Any, np.ndarray]],
-              nominal: str = "nominal") -> dict[str, Any]:
+def alarm_roc(
+    alarm: OffTrackAlarm, scored: Sequence[tuple[Any, np.ndarray]], nominal: str = "nominal"
+) -> dict[str, Any]:
     """ROC AUC of off-track frames (the ``off_track`` spans of demos that have them) against the frames of
     ``nominal`` demos, and the false-alarm rate on those nominal frames at the calibrated threshold.
 
@@ -179,15 +192,22 @@ def alarm_roc(alarm: OffTrackAlarm, scored: Sequence[tuple[Any, np.ndarray]],
         if mask is not None and mask.any():
             off.append(s[mask])
             per_scenario.setdefault(scenario, []).append(s[mask])
-    out: dict[str, Any] = {"on_track_frames": int(sum(a.size for a in on)),
-                           "off_track_frames": int(sum(a.size for a in off)), **alarm.record()}
+    out: dict[str, Any] = {
+        "on_track_frames": int(sum(a.size for a in on)),
+        "off_track_frames": int(sum(a.size for a in off)),
+        **alarm.record(),
+    }
     if on and off:
         y_on, y_off = np.concatenate(on), np.concatenate(off)
         labels = np.concatenate([np.zeros(y_on.size), np.ones(y_off.size)])
         out["roc_auc"] = float(roc_auc_score(labels, np.concatenate([y_on, y_off])))
         out["roc_auc_by_scenario"] = {
-            k: float(roc_auc_score(np.concatenate([np.zeros(y_on.size), np.ones(sum(a.size for a in v))]),
-                                   np.concatenate([y_on, *v])))
+            k: float(
+                roc_auc_score(
+                    np.concatenate([np.zeros(y_on.size), np.ones(sum(a.size for a in v))]),
+                    np.concatenate([y_on, *v]),
+                )
+            )
             for k, v in sorted(per_scenario.items())
         }
         if alarm.threshold is not None:

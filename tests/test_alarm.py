@@ -48,7 +48,9 @@ def test_off_track_frames_score_high_and_normal_ones_do_not(alarm: OffTrackAlarm
     assert s_off[45:].mean() > 3 * s_normal.mean()
     assert alarm.off_track(s_off[45:]).mean() > 0.9
     assert alarm.off_track(s_normal).mean() < 0.2
-    report = alarm_roc(alarm, [(_Demo("nominal", 80), s_normal), (_Demo("random_motion", 80, (40, 79)), s_off)])
+    report = alarm_roc(
+        alarm, [(_Demo("nominal", 80), s_normal), (_Demo("random_motion", 80, (40, 79)), s_off)]
+    )
     assert report["roc_auc"] > 0.95 and report["on_track_frames"] == 80 and report["off_track_frames"] == 40
     assert 0.0 <= report["false_alarm_rate"] < 0.2
 
