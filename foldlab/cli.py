@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
 from foldlab import __version__
 from foldlab.errors import FoldlabError
-from foldlab.plugins import load_plugins
+from foldlab.plugins import load_plugins, plugin_in_traceback
 from foldlab.train import LIGHTNING_SUBCOMMANDS, checkpoint_named_in, plugins_named_in, run_lightning
 
 # name -> module under foldlab.commands; each module has HELP, configure(parser), run(args) -> int.
@@ -64,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``foldlab`` command; a user's mistake ends as one line ``foldlab CMD: error: ...``, status 2."""
+    # OpenCV's ffmpeg logs its own line ("moov atom not found") on a bad video, which foldlab then names
+    # itself: keep ffmpeg to fatal messages. Read when ffmpeg first opens a file, so set before any video use.
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "8")
     args_list = list(sys.argv[1:] if argv is None else argv)
     command = args_list[0] if args_list and not args_list[0].startswith("-") else None
     try:
@@ -78,9 +82,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         load_plugins(plugins_named_in(args_list), checkpoint=checkpoint_named_in(args_list))
         return int(args._run(args) or 0)
     except Exception as exc:
-        if not is_user_error(exc):
-            raise  # a bug keeps its traceback
-        print(f"foldlab {command}: error: {one_line(exc)}", file=sys.stderr)
+        plugin = plugin_in_traceback(exc)
+        if plugin is not None:  # the plugin author's to fix: say which plugin, where
+            name, file, line = plugin
+            message = f"plugin {name!r} ({file}, line {line}) raised {type(exc).__name__}: {one_line(exc)}"
+        elif is_user_error(exc):
+            message = one_line(exc)
+        else:
+            raise  # a bug in foldlab keeps its traceback
+        print(f"foldlab {command}: error: {message}", file=sys.stderr)
         return 2
 
 

@@ -50,6 +50,7 @@ class PluginError:
 
 PLUGIN_ERRORS: list[PluginError] = []
 _loaded: set[str] = set()  # resolved files, module names and entry points already handled
+_code: dict[str, str] = {}  # a loaded plugin's file (or package folder) -> the plugin's name
 
 
 def load_plugins(
@@ -83,6 +84,26 @@ def load_plugins(
     if autoload:
         _load_entry_points()
     return list(PLUGIN_ERRORS)
+
+
+def plugin_in_traceback(exc: BaseException) -> tuple[str, str, int] | None:
+    """``(plugin name, file, line)`` of the innermost traceback frame that runs a loaded plugin's code, if any:
+    an exception raised inside a plugin is the plugin author's to fix, and is reported as such."""
+    tb, found = exc.__traceback__, None
+    while tb is not None:
+        file = tb.tb_frame.f_code.co_filename
+        name = _code.get(file) or next((n for root, n in _code.items() if file.startswith(root + os.sep)), None)
+        if name is not None:
+            found = (name, file, tb.tb_lineno)
+        tb = tb.tb_next
+    return found
+
+
+def _remember_code(name: str, module: Any) -> None:
+    file = getattr(module, "__file__", None)
+    if file:
+        file = str(Path(file).resolve())
+        _code[str(Path(file).parent) if Path(file).name == "__init__.py" else file] = name
 
 
 def plugin_origin(obj: Any) -> dict[str, str] | None:
@@ -166,10 +187,11 @@ def _load_module(module: str, source: str) -> bool:
     _loaded.add(module)
     with registry.registering_from(source):
         try:
-            importlib.import_module(module)
+            imported = importlib.import_module(module)
         except Exception as exc:  # a broken plugin must not take start-up down
             _report(module, source, exc)
             return False
+    _remember_code(module, imported)
     registry.LOOKED_IN.append(source)
     return True
 
@@ -187,6 +209,7 @@ def _load_file(path: Path) -> bool:
     module_name = _module_name_for(file)
     existing = sys.modules.get(module_name)
     if existing is not None and Path(getattr(existing, "__file__", "") or "").resolve() == file:
+        _remember_code(file.stem, existing)
         return True  # already imported through a class_path
     if existing is not None:
         module_name = f"foldlab_plugin_{abs(hash(key))}_{file.stem}"
@@ -203,6 +226,7 @@ def _load_file(path: Path) -> bool:
             sys.modules.pop(module_name, None)
             _report(file.stem, str(file), exc)
             return False
+    _remember_code(file.stem, module)
     registry.LOOKED_IN.append(str(file))
     return True
 
@@ -229,7 +253,8 @@ def _load_entry_points() -> None:
         _loaded.add(key)
         with registry.registering_from(f"entry point {ep.name} ({dist})"):
             try:
-                ep.load()
+                loaded = ep.load()
+                _remember_code(ep.name, sys.modules.get(ep.module, loaded))
             except Exception as exc:
                 _report(ep.name, f"entry point {ep.value} of {dist}", exc)
                 continue

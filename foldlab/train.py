@@ -172,8 +172,12 @@ def run_lightning(argv: list[str]) -> None:
     _prepare_environment()
     argv = expand_config_args(argv)  # `--config quickstart`: a packaged config by name (foldlab.share)
     load_plugins(plugins_named_in(argv), checkpoint=checkpoint_named_in(argv))
-    # LightningCLI warns when given args equal to sys.argv: let it read them itself then.
-    _cli_class()(args=None if argv == sys.argv[1:] else argv, **_cli_kwargs())
+    # LightningCLI warns when it is given args and the process has command-line arguments of its own.
+    saved, sys.argv = sys.argv, sys.argv[:1]
+    try:
+        _cli_class()(args=argv, **_cli_kwargs())
+    finally:
+        sys.argv = saved
 
 
 def build_cli(config: dict[str, Any], *, subcommand: str | None = None, run: bool = False) -> Any:
