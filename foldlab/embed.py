@@ -377,12 +377,14 @@ def _load_checkpoint(path: Path, trusted: bool) -> dict[str, Any]:
         with _allowlisted():
             return torch.load(path, map_location="cpu", weights_only=not trusted)
     except pickle.UnpicklingError as exc:
-        needs = re.search(r"(?:Unsupported global|Unsupported operand|Trying to call reduce)[^.\n]*", str(exc))
-        if not trusted and needs:
+        text = str(exc)
+        if not trusted and "Weights only load failed" in text:
+            found = re.search(r"(Unsupported (?:global|operand)|Trying to call reduce)[^.\n]*", text)
+            needs = f" ({found.group(0).strip()})" if found else ""
             raise CheckpointError(
-                f"{path}: refused to load: its pickle needs more than tensors and plain containers "
-                f"({needs.group(0).strip()}), and unpickling it could run code; if you trust where it comes "
-                f"from, pass trust=True / --trust-checkpoint or set {TRUST_ENV}=1"
+                f"{path}: refused to load: its pickle needs more than tensors and plain containers{needs}, "
+                f"and unpickling it could run code; if you trust where it comes from, pass trust=True "
+                f"(--trust-checkpoint) or set {TRUST_ENV}=1"
             ) from None
         raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {_first_line(exc)})") from exc
     except Exception as exc:
