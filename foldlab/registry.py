@@ -68,7 +68,8 @@ class Registry:
 
     def __init__(self, name: str, builtins: Mapping[str, str] | None = None) -> None:
         self.name = name
-        self._entries: dict[str, Entry] = {n: Entry(n, None, BUILTIN, m) for n, m in (builtins or {}).items()}
+        self.builtins = dict(builtins or {})  # name -> module
+        self._entries: dict[str, Entry] = {n: Entry(n, None, BUILTIN, m) for n, m in self.builtins.items()}
 
     def register(self, obj: Any = None, *, name: str | None = None, force: bool = False) -> Any:
         """Register ``obj`` under ``name`` (default: its ``__name__``); usable as a decorator.
@@ -100,9 +101,6 @@ class Registry:
         """Register ``name`` as ``module[:attr]``, imported when first built (entry points)."""
         if name not in self._entries:
             self._entries[name] = Entry(name, None, source, location)
-
-    def unregister(self, name: str) -> None:
-        self._entries.pop(name, None)
 
     def get(self, name: str) -> Callable[..., Any]:
         """The factory registered as ``name``; also accepts a short class name or a dotted class path."""
@@ -159,14 +157,8 @@ class Registry:
     def __contains__(self, name: object) -> bool:
         return name in self._entries
 
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.list())
-
-    def __len__(self) -> int:
-        return len(self._entries)
-
     def __repr__(self) -> str:
-        return f"Registry({self.name!r}, {len(self)} entries)"
+        return f"Registry({self.name!r}, {len(self._entries)} entries)"
 
     def resolve_spec(self, spec: Any, /, **kwargs: Any) -> tuple[Callable[..., Any], dict[str, Any]]:
         """The factory and arguments a spec names, checked against the factory's signature (nothing built).

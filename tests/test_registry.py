@@ -161,3 +161,42 @@ def test_example_plugin_listed_by_foldlab_registry():
     assert "band_dtw" in out and "plugins/band_dtw.py" in out
     for name in ("progress_dtw", "semi_hard", "densenet121", "paper"):
         assert name in out
+
+
+def test_unknown_option_in_a_spec_is_refused_with_the_accepted_ones():
+    from foldlab.registry import MINERS
+
+    with pytest.raises(RegistryError) as info:
+        MINERS.build({"name": "semi_hard", "positivs": "all"})
+    msg = str(info.value)
+    assert "'positivs'" in msg and "did you mean 'positives'" in msg and "fallback" in msg
+    with pytest.raises(RegistryError, match="unknown_thing"):
+        MINERS.build({"class_path": "foldlab.miners.SemiHardMiner", "init_args": {"unknown_thing": 1}})
+    assert MINERS.build({"name": "semi_hard", "positives": "all"}).positives == "all"
+    miner = MINERS.build("random")
+    assert MINERS.build(miner) is miner  # an object already built passes through
+
+
+def test_the_static_table_of_built_ins_matches_what_the_modules_register():
+    """The built-ins are listed without importing them: the table must name the module that registers each,
+    and every built-in that foldlab's modules register must be in it."""
+    import foldlab.aligners
+    import foldlab.backbones
+    import foldlab.fusion
+    import foldlab.miners  # noqa: F401
+
+    for registry in reg.REGISTRIES.values():
+        for name, module in registry.builtins.items():
+            assert registry.get(name).__module__ == module, (registry.name, name)
+            assert registry.source(name) == reg.BUILTIN
+        registered = {e.name for e in registry.entries() if e.source == reg.BUILTIN}
+        assert registered == set(registry.builtins), registry.name
+
+
+def test_foldlab_registry_lists_names_without_importing_torch(tmp_path):
+    script = "import sys; from foldlab.cli import main; main(['registry']); print('torch' in sys.modules)"
+    env = {**os.environ, "FOLDLAB_PLUGINS": ""}
+    out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
+                         check=True).stdout
+    assert "semi_hard" in out and "densenet121" in out and "progress_dtw" in out
+    assert out.strip().endswith("False")
