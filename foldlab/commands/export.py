@@ -1,0 +1,44 @@
+"""`foldlab export`: a trained metric as a self-contained bundle (ONNX or TorchScript + experts + options)."""
+
+from __future__ import annotations
+
+import argparse
+
+from foldlab.commands.options import (
+    add_input_options,
+    add_model_options,
+    add_scoring_options,
+    apply_threads,
+    guarded,
+    options_from_args,
+    trust_of,
+)
+
+HELP = "write a self-contained bundle (embedder + experts + options) that runs with numpy + onnxruntime"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_model_options(parser)
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="bundle folder to write (an existing bundle there is replaced in one step)")
+    parser.add_argument("--format", default="onnx", choices=("onnx", "torchscript"),
+                        help="embedder format: onnx (runs without torch; default) or torchscript")
+    add_input_options(parser, what="exported experts")
+    add_scoring_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    def go() -> int:
+        apply_threads(args)
+        from foldlab.export import export_session
+        from foldlab.session import open_session
+
+        session = open_session(args.ckpt, data=args.data, experts_file=args.experts,
+                               camera_names=args.camera_names, device=args.device, cache_dir=args.cache_dir,
+                               options=options_from_args(args), trust=trust_of(args))
+        out = export_session(session, args.out, args.format)
+        print(f"bundle written: {out} ({args.format}, {len(session.estimator.experts)} experts, cameras "
+              f"{', '.join(session.cameras)}); run it with `foldlab monitor --ckpt {out} ...`")
+        return 0
+
+    return guarded("export", go)

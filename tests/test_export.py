@@ -1,0 +1,160 @@
+"""Exported bundles (`foldlab export`): the same embeddings and progress as the checkpoint, a runtime without
+torch, and one-line errors for a bundle that is damaged, incomplete or from another version."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_evaluate import train_tiny_checkpoint, write_bar_dataset
+
+from foldlab.bundle import BUNDLE_FILE, BundleError, is_bundle, open_bundle
+from foldlab.cli import main
+from foldlab.data import read_demo_frames
+
+pytest.importorskip("onnxruntime")
+pytest.importorskip("onnx")
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_bar_dataset(tmp_path_factory.mktemp("bar-export") / "data")
+
+
+@pytest.fixture(scope="module")
+def ckpt(data: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    base = tmp_path_factory.getbasetemp() / "tiny-ckpt"
+    if (base / "tiny.ckpt").is_file():
+        return base / "tiny.ckpt"
+    return train_tiny_checkpoint(data, base)
+
+
+@pytest.fixture(scope="module")
+def session(ckpt: Path, data: Path):
+    from foldlab.session import open_session
+
+    return open_session(ckpt, data=data)
+
+
+@pytest.fixture(scope="module")
+def bundle_dir(session, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from foldlab.export import export_session
+
+    return export_session(session, tmp_path_factory.mktemp("bundles") / "metric")
+
+
+def test_bundle_matches_the_checkpoint_on_every_test_demo(session, bundle_dir: Path) -> None:
+    bundle = open_bundle(bundle_dir)
+    assert bundle.cameras == session.cameras
+    estimator = bundle.estimator()
+    for demo in session.index.split("test"):
+        frames = read_demo_frames(demo, size=session.embedder.image_size)
+        torch_emb = session.embedder.embed_frames(frames)
+        onnx_emb = bundle.embedder.embed_frames(frames)
+        assert np.abs(torch_emb - onnx_emb).max() < 1e-4, demo.id
+        # Given the same embeddings, the bundle's estimator gives the same progress, offline and streaming.
+        assert np.abs(estimator.score(torch_emb) - session.estimator.score(torch_emb)).max() < 1e-6, demo.id
+        causal = session.estimator.score(torch_emb, mode="causal")
+        assert np.abs(estimator.score(torch_emb, mode="causal") - causal).max() < 1e-6, demo.id
+
+
+def test_bundle_runs_without_torch_or_lightning(bundle_dir: Path, data: Path) -> None:
+    # A fresh interpreter in which importing torch, lightning or timm fails: the bundle must still score.
+    code = f"""
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('torch', 'lightning', 'timm', 'torchvision'):
+            raise ImportError('blocked ' + name)
+sys.meta_path.insert(0, Block())
+import numpy as np
+from foldlab.bundle import open_bundle
+from foldlab.data import load_dataset, read_demo_frames
+b = open_bundle({str(bundle_dir)!r})
+demo = load_dataset({str(data)!r}).split('test')[0]
+p = b.estimator().score(b.embedder.embed_frames(read_demo_frames(demo, size=b.embedder.image_size)))
+assert p.shape == (demo.num_frames,) and np.all((p >= 0) & (p <= 1)), p
+print('ok', p.shape)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("ok")
+
+
+def test_torchscript_bundle(session, tmp_path: Path) -> None:
+    from foldlab.export import export_session
+
+    out = export_session(session, tmp_path / "ts", fmt="torchscript")
+    bundle = open_bundle(out)
+    demo = session.index.split("test")[0]
+    frames = read_demo_frames(demo, size=session.embedder.image_size)
+    assert np.abs(bundle.embedder.embed_frames(frames) - session.embedder.embed_frames(frames)).max() < 1e-5
+
+
+def test_export_command_and_refusals(
+    ckpt: Path, data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "cli-bundle"
+    assert (
+        main(["export", "--ckpt", str(ckpt), "--data", str(data), "--out", str(out), "--max-step", "3"]) == 0
+    )
+    assert is_bundle(out)
+    assert json.loads((out / BUNDLE_FILE).read_text())["estimator"]["aligner"]["max_step"] == 3
+    # Exporting again replaces the bundle in one step; a folder that is not a bundle is never overwritten.
+    assert main(["export", "--ckpt", str(ckpt), "--data", str(data), "--out", str(out)]) == 0
+    other = tmp_path / "user-folder"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(["export", "--ckpt", str(ckpt), "--data", str(data), "--out", str(other)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(other) in err
+    assert sorted(p.name for p in other.iterdir()) == ["notes.txt"]
+    assert not [p for p in tmp_path.iterdir() if ".tmp-" in p.name]  # no half-written bundle left behind
+    # A file that is not a foldlab checkpoint.
+    bogus = tmp_path / "bogus.ckpt"
+    bogus.write_bytes(b"not a checkpoint")
+    assert main(["export", "--ckpt", str(bogus), "--data", str(data), "--out", str(tmp_path / "b2")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(bogus) in err
+    assert not (tmp_path / "b2").exists()
+
+
+def _copy(bundle_dir: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(bundle_dir, tmp_path / "copy"))
+
+
+@pytest.mark.parametrize(
+    "damage", ["missing_model", "damaged_experts", "other_version", "other_format", "not_a_bundle"]
+)
+def test_bad_bundle_is_one_line_naming_it(bundle_dir: Path, tmp_path: Path, damage: str) -> None:
+    b = _copy(bundle_dir, tmp_path)
+    manifest = json.loads((b / BUNDLE_FILE).read_text())
+    named = b / BUNDLE_FILE
+    if damage == "missing_model":
+        named = b / manifest["embedder"]["file"]
+        named.unlink()
+    elif damage == "damaged_experts":
+        named = b / "experts.npz"
+        with open(named, "r+b") as f:
+            f.seek(100)
+            f.write(b"\x00\x01\x02\x03")
+    elif damage == "other_version":
+        manifest["foldlab_version"] = "9.9.0"
+        named.write_text(json.dumps(manifest))
+    elif damage == "other_format":
+        manifest["format_version"] = 99
+        named.write_text(json.dumps(manifest))
+    else:
+        named.unlink()
+        named = b
+    with pytest.raises(BundleError) as info:
+        open_bundle(b)
+    message = str(info.value)
+    assert "\n" not in message and str(named) in message
