@@ -91,7 +91,9 @@ def as_sequence(array: object, name: str, *, min_len: int = 1, dim: int | None =
     if arr.shape[1] == 0:
         raise FoldlabError(f"{name}: embeddings of dimension 0 (shape {arr.shape})")
     if dim is not None and arr.shape[1] != dim:
-        raise FoldlabError(f"{name}: embedding dimension {arr.shape[1]} (shape {arr.shape}) but expected {dim}")
+        raise FoldlabError(
+            f"{name}: embedding dimension {arr.shape[1]} (shape {arr.shape}) but expected {dim}"
+        )
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise FoldlabError(

@@ -170,6 +170,7 @@ class DTWOnline(PackedOnlineAligner):
         self._cur = np.empty(total, dtype=np.float64)
         self._lc = np.empty(total, dtype=aligner._np_dtype)
         self._dirs = np.empty(total, dtype=np.int8)
+
     def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(self._check_frame(frame), dtype=self.aligner._np_dtype)
         K.dtw_online_step(

@@ -58,7 +58,11 @@ __all__ = [
     "SYMMETRIC2",
     "dtw_many",
     "dtw_online_step",
+    "blas_cost_rows",
+    "blas_rows",
+    "direct_cost",
     "dtw_pair",
+    "dtw_path_cost",
     "dtw_row",
     "dtw_select_end",
     "local_cost_matrix",
@@ -130,6 +134,102 @@ def local_cost_matrix(x, yt, out):
     m = yt.shape[1]
     for i in range(x.shape[0]):
         local_cost_row(x[i], yt, 0, m, out[i])
+
+
+# ---------------------------------------------------------------------------------------------------
+# Offline local costs by BLAS: |x|^2 + |y|^2 - 2 x.y, tile by tile
+# ---------------------------------------------------------------------------------------------------
+# Multiply-adds per BLAS call: OpenBLAS runs a product this small on the calling thread (measured: up to
+# 1.5 M single-threaded, 3 M already on all threads, whose spinning wrecked a shared machine), so that
+# ``*_many``'s numba threads each run their own products and nothing else spawns threads.
+_BLAS_WORK = 1_000_000
+_BLAS_ROWS = 64  # at most this many query rows per tile (64 x 300 float64: 150 kB, stays in L2)
+# A cell is recomputed directly when |x - y|^2 < CANCEL (|x|^2 + |y|^2), where the subtraction would cancel
+# more than one bit (float64) or four bits (float32); elsewhere the GEMM form is within about 4 d eps of
+# the direct distance. It only chooses the path (see dtw_pair): near a good path |x - y| is small, so
+# the cells that decide are mostly the direct ones.
+CANCEL64 = 0.5
+CANCEL32 = 2.0**-4
+# Below this dimension the data are nearly collinear often enough that paths tie exactly in real
+# arithmetic (1-D: |x - a| - |x - b| = b - a), and only the direct distances break those ties the way
+# dtw-python does; small d is cheap anyway.
+_BLAS_MIN_DIM = 4
+
+
+@njit(cache=True, nogil=True)
+def blas_rows(m, d):
+    """Query rows per BLAS tile against an ``m``-frame expert (a multiple of 4), 0 if not even 4 fit."""
+    return min(_BLAS_ROWS, _BLAS_WORK // max(1, m * d)) // 4 * 4
+
+
+@njit(cache=True, nogil=True)
+def direct_cost(x, yt, j):
+    """``||x - yt[:, j]||`` with the very operations of :func:`local_cost_row` (coordinates in order, in
+    the dtype of ``yt``), so the same bits."""
+    e = x[0] - yt[0, j]
+    o = e * e
+    for k in range(1, x.shape[0]):
+        e = x[k] - yt[k, j]
+        o = o + e * e
+    return np.sqrt(o)
+
+
+@njit(cache=True, nogil=True, fastmath={"nnan", "nsz", "reassoc", "contract"})
+def _costs_from_dots(xs, ysq, row, tau):
+    # row[j] <- sqrt(xs + ysq[j] - 2 row[j]) (a dot product in, a distance out), in one vectorised pass;
+    # returns the least margin d^2 - tau (xs + ysq[j]): negative if a cell needs the direct formula.
+    # Finite values only, so the fast-math flags (for the vectorised minimum) meet no infinity here.
+    lo = np.inf
+    for j in range(row.shape[0]):
+        s = xs + ysq[j]
+        v = s - (row[j] + row[j])
+        v = v if v > 0 else 0 * v
+        row[j] = np.sqrt(v)
+        t = v - tau * s
+        lo = t if t < lo else lo
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, out):
+    """``out[r, j] = ||x[i0 + r] - ye[:, j]||`` for ``i0 + r < i1``: one BLAS product, then the distances
+    from the squared norms ``xsq`` (N,) and ``ysq`` (M,); cells where that cancels (``tau``, see
+    ``CANCEL64``) are computed directly. ``ye``: (d, M) C-contiguous; ``out``: (>= i1 - i0, M)."""
+    k = i1 - i0
+    tile = out[:k]
+    np.dot(x[i0:i1], ye, tile)
+    m = ye.shape[1]
+    for r in range(k):
+        row = tile[r]
+        xs = xsq[i0 + r]
+        if _costs_from_dots(xs, ysq, row, tau) < 0:
+            for j in range(m):
+                c = row[j]
+                if c * c < tau * (xs + ysq[j]):
+                    row[j] = direct_cost(x[i0 + r], ye, j)
+
+
+@njit(cache=True, nogil=True)
+def squared_norms(a):
+    """Row sums of squares of a (N, d) array, in its dtype."""
+    out = np.empty(a.shape[0], dtype=a.dtype)
+    for i in range(a.shape[0]):
+        v = a[i, 0] * a[i, 0]
+        for k in range(1, a.shape[1]):
+            v = v + a[i, k] * a[i, k]
+        out[i] = v
+    return out
+
+
+@njit(cache=True, nogil=True)
+def squared_norms_t(yt):
+    """Column sums of squares of a transposed (d, M) array, in its dtype."""
+    out = yt[0] * yt[0]
+    for k in range(1, yt.shape[0]):
+        r = yt[k]
+        for j in range(out.shape[0]):
+            out[j] = out[j] + r[j] * r[j]
+    return out
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -356,41 +456,88 @@ def _dtw_strip(lc, prev, g, dirs, w):
 
 
 @njit(cache=True, nogil=True)
+def dtw_path_cost(x, yt, start, path, first, pattern):
+    """The accumulated cost of the path ``path[first:]`` with direct local costs, added in the order and
+    with the weights of the recursion: bit for bit what ``dtw_row`` accumulates along that path."""
+    i0 = path[first, 0]
+    j0 = path[first, 1]
+    acc = np.float64(direct_cost(x[i0], yt, start + j0))
+    for k in range(first + 1, path.shape[0]):
+        i = path[k, 0]
+        j = path[k, 1]
+        c = direct_cost(x[i], yt, start + j)
+        if pattern == SYMMETRIC2 and i != i0 and j != j0:
+            acc = acc + 2.0 * c
+        else:
+            acc = acc + c
+        i0 = i
+        j0 = j
+    return acc
+
+
+@njit(cache=True, nogil=True)
+def _dtw_rows(i0, i1, n, lc, prev, cur, g, dirs, pattern, window):
+    """Rows ``i0 .. i1 - 1`` of the accumulated cost from their local costs ``lc`` (i1 - i0, M); the last
+    one ends up in ``prev``. Symmetric patterns without a window sweep four rows at a time."""
+    strips = window < 0 and pattern != ASYMMETRIC
+    w = 2.0 if pattern == SYMMETRIC2 else 1.0
+    i = i0
+    while i < i1:
+        if strips and i >= 1 and i + _STRIP <= i1:
+            _dtw_strip(lc[i - i0 : i - i0 + _STRIP], prev, g, dirs[i : i + _STRIP], w)
+            prev[:] = g[_STRIP - 1]
+            i += _STRIP
+        else:
+            dtw_row(i, lc[i - i0], prev, cur, dirs[i], pattern, window)
+            prev[:] = cur
+            i += 1
+
+
+@njit(cache=True, nogil=True)
 def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
     """Canonical DTW of query ``x`` (N, d) against expert ``yt[:, start:stop]``.
 
     ``path``: (N + M, 2) int64 buffer, filled from its end. Returns ``(cost, first)``: the path is
     ``path[first:]``; ``cost`` is ``inf`` (and the path empty) when no path fits the window.
-    Symmetric patterns without a window sweep four rows at a time (``_dtw_strip``); the rest goes
-    row by row (``dtw_row``); both give the same numbers.
+
+    Two stages, tile by tile: the local costs of up to 64 query rows by one BLAS product
+    (:func:`blas_cost_rows`), then the recursion over those rows (symmetric patterns without a window
+    four rows at a time, ``_dtw_strip``). The GEMM form can differ from the direct distance in its
+    last bits, so it only chooses the path: the cost returned is the path's, recomputed with direct
+    distances in the recursion's order (:func:`dtw_path_cost`) -- the number that streaming
+    (``dtw_online_step``, direct distances throughout) reports for the same path. Experts too long for
+    a 4-row BLAS tile (see ``_BLAS_WORK``) take direct distances row by row.
     """
     n = x.shape[0]
+    d = x.shape[1]
     m = stop - start
-    lc = np.empty((_STRIP, m), dtype=yt.dtype)
+    rows = min(blas_rows(m, d), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
     prev = np.empty(m, dtype=np.float64)
     cur = np.empty(m, dtype=np.float64)
     g = np.empty((_STRIP, m), dtype=np.float64)
     dirs = np.empty((n, m), dtype=np.int8)
-    strips = window < 0 and pattern != ASYMMETRIC
-    w = 2.0 if pattern == SYMMETRIC2 else 1.0
-    i = 0
-    while i < n:
-        if strips and i >= 1 and i + _STRIP <= n:
-            for r in range(_STRIP):
-                local_cost_row(x[i + r], yt, start, stop, lc[r])
-            _dtw_strip(lc, prev, g, dirs[i : i + _STRIP], w)
-            prev[:] = g[_STRIP - 1]
-            i += _STRIP
-        else:
-            local_cost_row(x[i], yt, start, stop, lc[0])  # fused: each local cost computed once, used at once
-            dtw_row(i, lc[0], prev, cur, dirs[i], pattern, window)
-            prev, cur = cur, prev
-            i += 1
+    if rows > 0:
+        ye = np.ascontiguousarray(yt[:, start:stop])
+        xsq = squared_norms(x)
+        ysq = squared_norms_t(ye)
+        tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
+        lc = np.empty((rows, m), dtype=yt.dtype)
+        for i0 in range(0, n, rows):
+            i1 = min(n, i0 + rows)
+            blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, lc)
+            _dtw_rows(i0, i1, n, lc, prev, cur, g, dirs, pattern, window)
+    else:
+        lc = np.empty((_STRIP, m), dtype=yt.dtype)
+        for i0 in range(0, n, _STRIP):
+            i1 = min(n, i0 + _STRIP)
+            for i in range(i0, i1):
+                local_cost_row(x[i], yt, start, stop, lc[i - i0])
+            _dtw_rows(i0, i1, n, lc, prev, cur, g, dirs, pattern, window)
     jend = dtw_select_end(prev, n, pattern, open_end)
-    cost = prev[jend]
-    if cost == np.inf:
-        return cost, path.shape[0]
-    return cost, _dtw_backtrack(dirs, n - 1, jend, path)
+    if prev[jend] == np.inf:
+        return np.inf, path.shape[0]
+    first = _dtw_backtrack(dirs, n - 1, jend, path)
+    return dtw_path_cost(x, yt, start, path, first, pattern), first
 
 
 @njit(cache=True, parallel=True)
