@@ -104,6 +104,21 @@ def test_both_shipped_configs_parse(name, capsys, monkeypatch, tmp_path) -> None
     assert printed["trainer"]["max_steps"] == shipped["trainer"]["max_steps"]
 
 
+def test_paper_yaml_states_what_the_paper_states() -> None:
+    """Tables 1-2, Fig. 5 and Algorithm 1, as README's "paper.yaml against the paper" lists them."""
+    cfg = yaml.safe_load((configs_dir() / "paper.yaml").read_text())
+    model, data, trainer = cfg["model"], cfg["data"], cfg["trainer"]
+    assert model["backbone"] == {"name": "densenet121", "pretrained": True, "freeze": True, "out_index": -1}
+    assert (model["embedding_dim"], model["fc_dim"], model["margin"], model["eps_seconds"], model["lr"]) == (
+        32, 2048, 0.2, 3.0, 1.0e-3)
+    assert model["miner"]["name"] == "semi_hard" and model["miner"]["schedule"] == "constant"
+    assert model["miner"]["difficulty_start"] == 0.0 and model["miner"]["positives"] == "hardest"
+    assert data["augment"] is False and data["image_size"] == 224
+    assert data["demos_per_batch"] * data["steps_per_demo"] == 32
+    assert trainer["max_steps"] == 500 and "max_epochs" not in trainer  # Algorithm 1: an epoch is one step
+    assert cfg["evaluate_args"]["aligner"] == {"name": "progress_dtw", "max_step": 10}
+
+
 def _site_packages(python: Path) -> str:
     code = "import sysconfig; print(sysconfig.get_paths()['purelib'])"
     return subprocess.check_output([str(python), "-c", code], text=True).strip()
