@@ -22,11 +22,12 @@ from pathlib import Path
 import optuna
 import pytest
 from optuna.trial import TrialState
-from test_sweep import GRID, _params_of, _tiny_training_sweep, _worker, _write
+from test_sweep import _params_of, _tiny_training_sweep, _worker, _write
 
 from foldlab.sweep.storage import open_storage
 
 SERVER_USER = "postgres"
+LRS = [1e-3, 1e-2]
 
 
 def _pg_bin() -> Path | None:
@@ -132,7 +133,8 @@ def _wait_for(predicate, timeout: float, what: str, procs=()) -> None:
 
 @pytest.mark.slow
 def test_two_workers_on_postgresql_one_killed_mid_trial(tmp_path, tiny_dataset, postgres_url):
-    sweep = _tiny_training_sweep(tmp_path, tiny_dataset, storage=postgres_url)
+    # Two grid points, one per worker: three trials in all with the retry of the killed one.
+    sweep = _tiny_training_sweep(tmp_path, tiny_dataset, storage=postgres_url, space={"model.lr": LRS})
     logs = [tmp_path / "w0.log", tmp_path / "w1.log", tmp_path / "w0-again.log"]
     victim = _worker(sweep, tmp_path, log=logs[0])
     other = _worker(sweep, tmp_path, log=logs[1])
@@ -159,14 +161,15 @@ def test_two_workers_on_postgresql_one_killed_mid_trial(tmp_path, tiny_dataset, 
                 p.kill()
     trials = optuna.load_study(study_name="tiny", storage=open_storage(postgres_url)).get_trials()
     complete = [t for t in trials if t.state == TrialState.COMPLETE]
-    assert _params_of(complete) == GRID, [(t.number, t.state, t.params) for t in trials]  # each point once
+    seen = [(t.number, t.state, t.params) for t in trials]
+    assert _params_of(complete) == [(("model.lr", lr),) for lr in LRS], seen  # each point once
     killed = trials[killed_number]
     assert killed.state == TrialState.FAIL
     retry = [t for t in complete if t.system_attrs.get("failed_trial") == killed_number]
     assert len(retry) == 1 and retry[0].params == killed.params
     assert not [t for t in trials if t.state in (TrialState.RUNNING, TrialState.WAITING)]
     results = (tmp_path / "out" / "results.md").read_text()
-    assert "4 complete, 1 fail (of 4)" in results and "postgresql+psycopg2://foldlab@/postgres" in results
+    assert "2 complete, 1 fail (of 2)" in results and "postgresql+psycopg2://foldlab@/postgres" in results
 
 
 def test_unreachable_database_is_a_one_line_error_naming_it(tmp_path, capsys):

@@ -7,7 +7,7 @@
 # Paper's best: lr 1e-3, batch 32, d 32, eps 3 s, margin 0.2, DenseNet.
 base: ../paper.yaml                     # relative to this file (or to the working directory)
 overrides:
-  trainer.max_epochs: 100               # the paper trains 500 epochs; selection needs fewer
+  trainer.max_steps: 500                # the paper's whole run (Algorithm 1's 500 "epochs" = 500 steps)
 space:
   model.lr: [1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1]
   # "batch size" counts anchor time steps (demos_per_batch x steps_per_demo), each with all of its cameras,
@@ -26,7 +26,7 @@ objective:
   direction: maximize
 study_name: table2
 storage: null                           # default: sqlite:///runs/sweeps/table2/study.db
-pruning: {enabled: true, warmup: 1000, startup_trials: 5}   # stop runs below the median after 1000 steps
+pruning: {enabled: true, warmup: 150, startup_trials: 5}    # stop runs below the median after 150 steps
 heartbeat: {interval: 60, grace: 300, retries: 2}
 logger: wandb                           # W&B (offline unless WANDB_MODE=online), runs grouped by study
 wandb: {project: foldlab, tags: [table2]}

@@ -15,7 +15,10 @@ HELP = "hyper-parameter sweep with Optuna (grids, ranges; many workers, one stor
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--config", required=True, metavar="SWEEP.yaml", help="the sweep file (configs/sweep/*.yaml)"
+        "--config",
+        required=True,
+        metavar="SWEEP.yaml",
+        help="the sweep file, or a packaged one by name (sweep/quick, sweep/seeds, sweep/table2)",
     )
     parser.add_argument(
         "--n-trials", type=int, default=None, help="trials of the whole study (default: the grid's size)"
@@ -51,10 +54,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from foldlab.share import resolve_config
     from foldlab.sweep import load_sweep, open_study, run_sweep, write_results
 
     spec = load_sweep(
-        args.config,
+        resolve_config(args.config),  # a file, else a packaged sweep by name: sweep/quick, sweep/table2
         n_trials=args.n_trials,
         storage=args.storage,
         study_name=args.study_name,
@@ -77,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
         )
         for p in space.params:
             print(f"  {p.name}: {json.dumps(p.describe(), default=str)}")
+        if spec.evaluate_split:
+            print(f"every trial is also evaluated on the {spec.evaluate_split} split (verdicts, metrics)")
+        if spec.seeds:
+            print(f"results: mean and spread over {spec.seeds!r} (results.md, seeds.csv)")
         print("first trial's config:")
         print(yaml.safe_dump(trial_config(spec, first, spec.output_dir / "trial_0"), sort_keys=False))
         return 0

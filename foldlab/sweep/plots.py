@@ -48,8 +48,8 @@ class PlotFiles:
     notes: list[str] = field(default_factory=list)
 
 
-def _kwargs(name: str, params: list[str]) -> dict[str, Any]:
-    kwargs: dict[str, Any] = {}
+def _kwargs(name: str, params: list[str], target_name: str) -> dict[str, Any]:
+    kwargs: dict[str, Any] = {"target_name": target_name}
     if name in ("parallel_coordinate", "slice", "param_importances"):
         kwargs["params"] = params
     return kwargs
@@ -92,8 +92,11 @@ def _plotly_ready(folder: Path, notes: list[str]) -> bool:
     return True
 
 
-def write_plots(study: Any, params: list[str], folder: Path) -> PlotFiles:
-    """Draw every plot of :data:`PLOTS` for ``study`` (its COMPLETE trials) into ``folder``."""
+def write_plots(
+    study: Any, params: list[str], folder: Path, target_name: str = "Objective Value"
+) -> PlotFiles:
+    """Draw every plot of :data:`PLOTS` for ``study`` (its COMPLETE trials) into ``folder``; the objective is
+    labelled ``target_name`` (the sweep's metric)."""
     import optuna
     import optuna.visualization as html_plots
     import optuna.visualization.matplotlib as png_plots
@@ -109,7 +112,7 @@ def write_plots(study: Any, params: list[str], folder: Path) -> PlotFiles:
         if name == "param_importances" and len(complete) < 2:
             files.notes.append(f"{title}: needs at least 2 completed trials")
             continue
-        kwargs = _kwargs(name, params)
+        kwargs = _kwargs(name, params, target_name)
         png = html = None
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)

@@ -107,6 +107,14 @@ def _table(columns: list[str], rows: list[list[str]]) -> list[str]:
     return lines + ["| " + " | ".join(r) + " |" for r in rows]
 
 
+def _quantity_label(quantity: str) -> str:
+    if quantity == "passed":
+        return "verdicts passed"
+    if quantity.startswith("verdict/"):
+        return f"{quantity[len('verdict/') :]}: verdict pass rate"
+    return quantity
+
+
 def _seeds_section(groups: list[SeedGroup], spec: SweepSpec) -> list[str]:
     quantities = list(groups[0].quantities)
     lines = [
@@ -117,7 +125,10 @@ def _seeds_section(groups: list[SeedGroup], spec: SweepSpec) -> list[str]:
         "",
     ]
     head = ["quantity", *[f"{g.label} ({len(g.seeds)} seeds)" for g in groups]]
-    body = [[q, *[g.quantities[q].text() if q in g.quantities else "" for g in groups]] for q in quantities]
+    body = [
+        [_quantity_label(q), *[g.quantities[q].text() if q in g.quantities else "" for g in groups]]
+        for q in quantities
+    ]
     return lines + _table(head, body)
 
 
@@ -143,7 +154,7 @@ def _seeds_csv(groups: list[SeedGroup]) -> str:
 def _plots_section(study: Any, spec: SweepSpec, out: Path) -> tuple[list[str], list[Path]]:
     from foldlab.sweep.plots import write_plots
 
-    files = write_plots(study, [p.name for p in spec.space.params], out / "plots")
+    files = write_plots(study, [p.name for p in spec.space.params], out / "plots", target_name=spec.metric)
     if not files.plots and not files.notes:
         return [], []
     lines = ["", "## Plots (Optuna)", ""]
