@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(
             f"study {spec.study_name!r}: {'grid of ' + str(space.size) if space.is_grid else 'TPE'} "
-            f"({spec.target_trials} trials), {spec.direction} {spec.metric}, storage {spec.storage_url}"
+            f"({spec.target_trials} trials), {spec.direction} {spec.metric}, storage {spec.storage_shown}"
         )
         for p in space.params:
             print(f"  {p.name}: {json.dumps(p.describe(), default=str)}")

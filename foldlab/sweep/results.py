@@ -214,7 +214,7 @@ def write_results(
     lines = [
         f"# Sweep `{spec.study_name}`",
         "",
-        f"Objective: {spec.direction} `{spec.metric}`. Storage: `{spec.storage_url}`. "
+        f"Objective: {spec.direction} `{spec.metric}`. Storage: `{spec.storage_shown}`. "
         f"Trials: {', '.join(f'{n} {s}' for s, n in sorted(counts.items())) or 'none yet'}"
         f" (of {spec.target_trials}).",
         "",

@@ -40,6 +40,7 @@ from foldlab.sweep.configs import check_dotted
 from foldlab.sweep.errors import SweepError
 from foldlab.sweep.metric import ObjectiveMetric, default_direction, parse_metric
 from foldlab.sweep.space import SearchSpace, parse_space, where
+from foldlab.sweep.storage import shown_url
 
 __all__ = ["LOGGERS", "SWEEP_KEYS", "SweepSpec", "load_sweep", "parse_sweep"]
 
@@ -105,6 +106,11 @@ class SweepSpec:
         if self.storage:
             return self.storage
         return f"sqlite:///{(self.output_dir / 'study.db').resolve()}"
+
+    @property
+    def storage_shown(self) -> str:
+        """The storage URL as messages and reports show it: without its password."""
+        return shown_url(self.storage_url)
 
     @property
     def target_trials(self) -> int:

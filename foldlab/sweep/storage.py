@@ -32,7 +32,15 @@ from typing import Any
 
 from foldlab.sweep.errors import SweepError
 
-__all__ = ["HEARTBEAT_ATTR", "beating", "retry_callback", "fail_stale_trials", "open_storage", "trial_id_of"]
+__all__ = [
+    "HEARTBEAT_ATTR",
+    "beating",
+    "fail_stale_trials",
+    "open_storage",
+    "retry_callback",
+    "shown_url",
+    "trial_id_of",
+]
 
 HEARTBEAT_ATTR = "foldlab:heartbeat"
 _OPEN_ATTEMPTS = 8
@@ -94,7 +102,7 @@ def open_storage(url: str) -> Any:
             return storage
         except ImportError as exc:  # a database driver that is not installed (psycopg2, pymysql)
             raise SweepError(
-                f"storage {_shown(url)!r}: its database driver is missing ({exc}); pip install it "
+                f"storage {shown_url(url)!r}: its database driver is missing ({exc}); pip install it "
                 "(psycopg2-binary or psycopg for postgresql://, pymysql for mysql+pymysql://)"
             ) from exc
         except (
@@ -109,7 +117,7 @@ def open_storage(url: str) -> Any:
                 time.sleep(0.2 + random.random() * 0.5)
                 continue
             raise SweepError(
-                f"storage {_shown(url)!r}: cannot open it ({type(exc).__name__}: {_one_line(exc)})"
+                f"storage {shown_url(url)!r}: cannot open it ({type(exc).__name__}: {_one_line(exc)})"
             ) from exc
     raise AssertionError("unreachable")
 
@@ -128,7 +136,7 @@ def _installed_driver(url: str) -> str:
     return url
 
 
-def _shown(url: str) -> str:
+def shown_url(url: str) -> str:
     """The URL as a message may show it: without its password."""
     try:
         from sqlalchemy.engine import make_url

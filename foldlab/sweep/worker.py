@@ -75,7 +75,7 @@ def open_study(
         study_name=spec.study_name, storage=storage, sampler=spec.space.sampler(spec.seed), pruner=pruner
     )
     if not create and spec.study_name not in optuna.get_all_study_names(storage):
-        raise SweepError(f"no study {spec.study_name!r} in {spec.storage_url}; run the sweep first")
+        raise SweepError(f"no study {spec.study_name!r} in {spec.storage_shown}; run the sweep first")
     try:
         # Creation is the one atomic step every storage offers: one worker wins it and queues the grid.
         study = optuna.create_study(direction=spec.direction, load_if_exists=False, **kwargs)
@@ -97,7 +97,7 @@ def open_study(
             break  # reported below
         if time.monotonic() > deadline:
             raise SweepError(
-                f"study {spec.study_name!r} in {spec.storage_url}: "
+                f"study {spec.study_name!r} in {spec.storage_shown}: "
                 "its creator never finished queueing the grid "
                 f"(waited {wait_s:.0f} s); delete the study or use another --study-name"
             )
@@ -105,7 +105,7 @@ def open_study(
     stored = study.user_attrs.get(SPEC_ATTR)
     if stored != spec.fingerprint():  # the fingerprint holds the space, the metric and the direction
         raise SweepError(
-            f"study {spec.study_name!r} in {spec.storage_url} "
+            f"study {spec.study_name!r} in {spec.storage_shown} "
             "was made with another search space or objective "
             f"(stored: {stored}; this sweep: {spec.fingerprint()}); use another --study-name"
         )
@@ -217,10 +217,10 @@ def run_sweep(
     """
     fn = trial_function or (load_function(spec.function) if spec.function else train_trial)
     study, storage = open_study(spec)
-    outcome = SweepOutcome(spec.study_name, spec.storage_url)
+    outcome = SweepOutcome(spec.study_name, spec.storage_shown)
     spec.output_dir.mkdir(parents=True, exist_ok=True)
     failures_in_a_row = 0
-    log(f"study {spec.study_name!r} ({spec.storage_url}), {spec.target_trials} trials in all")
+    log(f"study {spec.study_name!r} ({spec.storage_shown}), {spec.target_trials} trials in all")
     try:
         while (
             max_trials is None
