@@ -7,6 +7,8 @@
   (each checkpoint records its own score in that callback's state) and keeps its top k.
 * **``last.ckpt`` at the end of training.** With ``every_n_train_steps: 100`` and ``save_last: true`` a run
   ending at step 250 kept ``last.ckpt`` at step 200; it is written again at the end.
+
+And :class:`EmbeddingWriter`, which ``foldlab predict`` adds: per-frame embeddings, one array per demo and camera.
 """
 
 from __future__ import annotations
@@ -16,9 +18,37 @@ from typing import Any
 
 import lightning as L
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
+import numpy as np
+from lightning.pytorch.callbacks import BasePredictionWriter, ModelCheckpoint
 
-__all__ = ["CheckpointHousekeeping"]
+from foldlab.atomic import atomic_save_npy
+
+__all__ = ["CheckpointHousekeeping", "EmbeddingWriter"]
+
+
+class EmbeddingWriter(BasePredictionWriter):
+    """Writes ``<out_dir>/<demo>/<camera>.npy``, (T, d) float32, from the chunks of
+    :class:`foldlab.data.datamodule.RecordingChunks` (each file atomically, once its last chunk is in)."""
+
+    def __init__(self, out_dir: str | Path) -> None:
+        super().__init__(write_interval="batch")
+        self.out_dir = Path(out_dir)
+        self.written: list[Path] = []
+        self._parts: dict[tuple[str, str], list[tuple[int, np.ndarray]]] = {}
+
+    def write_on_batch_end(self, trainer: L.Trainer, pl_module: L.LightningModule, prediction: Any,
+                           batch_indices: Any, batch: Any, batch_idx: int, dataloader_idx: int = 0) -> None:
+        key = (str(prediction["demo"]), str(prediction["camera"]))
+        parts = self._parts.setdefault(key, [])
+        parts.append((int(prediction["start"]), prediction["embeddings"].detach().float().cpu().numpy()))
+        if sum(len(p) for _, p in parts) < int(prediction["num_frames"]):
+            return
+        array = np.concatenate([p for _, p in sorted(parts, key=lambda item: item[0])])
+        path = self.out_dir / key[0] / f"{key[1]}.npy"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_save_npy(path, array.astype(np.float32))
+        self.written.append(path)
+        del self._parts[key]
 
 
 class CheckpointHousekeeping(L.Callback):

@@ -24,8 +24,9 @@ TOOLS = ("synth", "evaluate", "sweep", "progress", "monitor", "interpret", "regi
 LIGHTNING_HELP = {
     "fit": "train a TCN embedding (LightningCLI): foldlab fit --config configs/quickstart.yaml",
     "validate": "run validation of a checkpoint (LightningCLI)",
-    "test": "run the test loop of a checkpoint (LightningCLI)",
-    "predict": "embed frames with a checkpoint (LightningCLI)",
+    "test": "triplet metrics of a checkpoint on the test split: foldlab test --config C --ckpt_path CKPT",
+    "predict": "per-frame embeddings, one <demo>/<camera>.npy each: foldlab predict --config C --ckpt_path CKPT "
+    "[--data.predict_split test] [--predict_out DIR]",
 }
 
 

@@ -61,7 +61,27 @@ def _cli_class() -> type:
                 default={},
                 help="options for the evaluation after fit (aligner, fusion, max_step, out)",
             )
+            parser.add_argument(
+                "--predict_out",
+                type=str | None,
+                default=None,
+                help="predict: folder for <demo>/<camera>.npy embeddings (default: <trainer.default_root_dir>/"
+                "embeddings)",
+            )
             parser.link_arguments("data.image_size", "model.image_size")
+
+        def before_predict(self) -> None:
+            from foldlab.callbacks import EmbeddingWriter
+
+            cfg = self.config.get(self.subcommand, self.config)
+            out = cfg.get("predict_out") or Path(self.trainer.default_root_dir) / "embeddings"
+            self._writer = EmbeddingWriter(out)
+            self.trainer.callbacks.append(self._writer)
+
+        def after_predict(self) -> None:
+            if self.trainer.global_rank == 0:
+                print(f"wrote {len(self._writer.written)} embedding arrays (<demo>/<camera>.npy) to "
+                      f"{self._writer.out_dir}")
 
         def after_fit(self) -> None:
             cfg = self.config.get(self.subcommand, self.config)

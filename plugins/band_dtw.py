@@ -10,7 +10,7 @@ How to write an aligner plugin (this file is a complete one):
    the signature, so a config can say ``aligner: {name: band_dtw, band: 15}``.
 3. Register the class: ``@ALIGNERS.register(name="band_dtw")``.
 4. Load the file: list it under ``plugins:`` in a config, set ``FOLDLAB_PLUGINS=plugins/band_dtw.py``,
-   leave it in ``./plugins/``, or call ``foldlab.registry.load_plugins(["plugins/band_dtw.py"])``. Then
+   leave it in ``./plugins/``, or call ``foldlab.plugins.load_plugins(["plugins/band_dtw.py"])``. Then
    ``ProgressEstimator(experts, aligner="band_dtw")`` uses it with no other change.
 
 What you get for free: ``Aligner.align_many`` loops over ``align``, and ``Aligner.online`` streams by

@@ -249,3 +249,36 @@ def test_resume_leaves_one_best_checkpoint_and_writes_last_at_the_end(tmp_path, 
     assert main(["fit", "--config", str(config), "--ckpt_path", "last"]) == 0
     assert len(list(ckpts.glob("best-*.ckpt"))) == 1, sorted(p.name for p in ckpts.iterdir())
     assert torch.load(ckpts / "last.ckpt", map_location="cpu", weights_only=True)["global_step"] == 5
+
+
+def test_foldlab_test_and_predict_on_a_checkpoint(tmp_path, tiny_dataset, capsys):
+    """Issue 14: `foldlab test` reports the triplet metrics on the test split; `foldlab predict` writes one
+    (T, d) array per demo and camera, for every demo or for one split."""
+    import numpy as np
+
+    from foldlab.cli import main
+
+    config = _config(tmp_path, tiny_dataset, max_steps=2, val_check_interval=2, evaluate_after_fit=False)
+    assert main(["fit", "--config", str(config)]) == 0
+    ckpt = tmp_path / "runs" / "checkpoints" / "last.ckpt"
+    capsys.readouterr()
+    assert main(["test", "--config", str(config), "--ckpt_path", str(ckpt)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("test/loss", "test/frac_pos_closer", "test/semi_hard_triplets"):
+        assert name in printed, printed
+
+    out = tmp_path / "embeddings"
+    assert main(["predict", "--config", str(config), "--ckpt_path", str(ckpt), "--predict_out", str(out)]) == 0
+    files = sorted(out.rglob("*.npy"))
+    assert len(files) == 6 * 3  # every demo of the folder, every camera
+    arrays = {f.relative_to(out).as_posix(): np.load(f) for f in files}
+    assert all(a.shape == (20, 32) and a.dtype == np.float32 and np.isfinite(a).all() for a in arrays.values())
+    assert not np.allclose(arrays["demo_000/cam0.npy"][0], arrays["demo_000/cam0.npy"][-1])
+
+    split_out = tmp_path / "test-split"
+    assert main(["predict", "--config", str(config), "--ckpt_path", str(ckpt), "--predict_out", str(split_out),
+                 "--data.predict_split", "test"]) == 0
+    written = sorted(f.parent.name for f in split_out.rglob("cam0.npy"))
+    assert 0 < len(written) < 6
+    np.testing.assert_allclose(np.load(split_out / written[0] / "cam0.npy"), arrays[f"{written[0]}/cam0.npy"],
+                               rtol=1e-5, atol=1e-6)

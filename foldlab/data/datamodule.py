@@ -1,4 +1,5 @@
-"""FoldDataModule: a DATA.md dataset as time-contrastive training and validation batches."""
+"""FoldDataModule: a DATA.md dataset as time-contrastive batches (fit, validate, test) and as whole
+recordings to embed (predict)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
-from torch.utils.data import DataLoader
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
 
 from foldlab.data.augment import Augment
 from foldlab.data.cache import FrameCache
@@ -19,7 +22,33 @@ from foldlab.data.sampler import MultiViewBatchSampler, TimeContrastiveDataset, 
 from foldlab.data.splits import write_experts, write_splits
 from foldlab.errors import FoldlabError
 
-__all__ = ["FoldDataModule"]
+__all__ = ["PREDICT_SPLITS", "FoldDataModule", "RecordingChunks"]
+
+PREDICT_SPLITS = ("all", "train", "val", "test")
+
+
+class RecordingChunks(Dataset):
+    """Every frame of the given demos, one item per (demo, camera, chunk of ``chunk`` frames), in order.
+
+    An item is ``{"images": (n, 3, S, S) float32 in [0, 1], "demo": id, "camera": name, "start": int,
+    "num_frames": int}``; ``foldlab.callbacks.EmbeddingWriter`` joins a recording's chunks into one array.
+    """
+
+    def __init__(self, index: DemoIndex, cache: FrameCache, ids: list[str], chunk: int = 256) -> None:
+        self.index, self.cache = index, cache
+        self.items = [(d, v, start) for d in ids for v in range(len(index.cameras))
+                      for start in range(0, index.demos[d].num_frames, chunk)]
+        self.chunk = chunk
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        demo, camera, start = self.items[i]
+        pixels = self.cache.frames(demo)[camera, start:start + self.chunk]  # (n, S, S, 3) uint8
+        images = torch.from_numpy(np.ascontiguousarray(pixels.transpose(0, 3, 1, 2), dtype=np.float32) / 255.0)
+        return {"images": images, "demo": demo, "camera": self.index.cameras[camera], "start": start,
+                "num_frames": self.index.demos[demo].num_frames}
 
 
 def _augmentation(spec: bool | Mapping[str, Any] | None, size: int) -> Augment | None:
@@ -62,6 +91,12 @@ class FoldDataModule(L.LightningDataModule):
         split_fractions: (train, val, test) fractions when the dataset has no splits.json.
         expert_fraction: fraction of the training demos drawn as experts when there is no experts.txt.
         layout: ``"auto"``, ``"foldlab"`` or ``"folding"``.
+        predict_split: what ``foldlab predict`` embeds: ``"all"`` demos of ``root`` (a folder of recordings),
+            or one split (``"test"``, ...).
+
+    ``foldlab test`` scores the test split with the training metrics (``test/loss``, ``test/frac_pos_closer``,
+    ...) on ``val_batches`` fixed, unaugmented batches; ``foldlab predict`` writes one ``(T, d)`` array per
+    demo and camera (see :class:`foldlab.callbacks.EmbeddingWriter`).
 
     After ``setup``, ``.index`` is the :class:`DemoIndex` and ``.cache`` the :class:`FrameCache`. When the
     experts (or splits) were drawn, they are written to ``trainer.log_dir/experts.txt`` (``splits.json``).
@@ -87,11 +122,14 @@ class FoldDataModule(L.LightningDataModule):
         split_fractions: tuple[float, float, float] = (0.8, 0.1, 0.1),
         expert_fraction: float = 0.05,
         layout: str = "auto",
+        predict_split: str = "all",
     ) -> None:
         super().__init__()
         _augmentation(augment, image_size)  # a bad option fails here, not at the first batch
         if synthesize is not None and synthesize not in ("quick", "default"):
             raise FoldlabError(f"synthesize={synthesize!r}; accepted: 'quick', 'default' or None")
+        if predict_split not in PREDICT_SPLITS:
+            raise FoldlabError(f"predict_split={predict_split!r}; accepted: {', '.join(map(repr, PREDICT_SPLITS))}")
         self.save_hyperparameters()
         self.index: DemoIndex | None = None
         self.cache: FrameCache | None = None
@@ -121,9 +159,7 @@ class FoldDataModule(L.LightningDataModule):
 
             generate(root, preset=self.hparams.synthesize, seed=self.hparams.seed)
         index = self._load()
-        FrameCache(index, self.hparams.image_size, self.hparams.cache_dir).prepare(
-            index.splits["train"] + self._val_ids(index)
-        )
+        FrameCache(index, self.hparams.image_size, self.hparams.cache_dir).prepare(self._stage_ids(index))
         self._prepared = index
 
     def _load(self) -> DemoIndex:
@@ -150,8 +186,36 @@ class FoldDataModule(L.LightningDataModule):
                 index = self._load()
         self.index = index
         self.cache = FrameCache(index, self.hparams.image_size, self.hparams.cache_dir)
-        self.cache.prepare(index.splits["train"] + self._val_ids(index))
+        self.cache.prepare(self._stage_ids(index))
         self._record_choices()
+
+    def _stage(self) -> str:
+        fn = getattr(getattr(self.trainer, "state", None), "fn", None)  # fit, validate, test or predict
+        return str(getattr(fn, "value", fn) or "fit")
+
+    def _stage_ids(self, index: DemoIndex) -> list[str]:
+        """The demos the running stage reads (fit: train + val; validate: val; test; predict)."""
+        stage = self._stage()
+        if stage == "test":
+            return self._test_ids(index)
+        if stage == "predict":
+            return self._predict_ids(index)
+        if stage == "validate":
+            return self._val_ids(index)
+        return index.splits["train"] + self._val_ids(index)
+
+    def _test_ids(self, index: DemoIndex) -> list[str]:
+        ids = index.splits["test"]
+        if not ids:
+            raise DatasetError(f"{index.root}: the test split is empty; nothing for `foldlab test` to score")
+        return ids
+
+    def _predict_ids(self, index: DemoIndex) -> list[str]:
+        split = self.hparams.predict_split
+        ids = sorted(index.demos) if split == "all" else index.splits[split]
+        if not ids:
+            raise DatasetError(f"{index.root}: the {split} split is empty; nothing for `foldlab predict` to embed")
+        return ids
 
     def _val_ids(self, index: DemoIndex | None = None) -> list[str]:
         index = index or self.index
@@ -231,6 +295,20 @@ class FoldDataModule(L.LightningDataModule):
         # Lightning warns that a mid-epoch resume is unreliable unless the loader itself is stateful; this
         # datamodule restores the sampler instead, so the warning would be wrong here.
         warnings.filterwarnings("ignore", message="You're resuming from a checkpoint that ended before the epoch")
+
+    def test_dataloader(self) -> DataLoader:
+        """``val_batches`` batches of the test split, fixed and not augmented (as validation, its own seed)."""
+        hp = self.hparams
+        assert self.index is not None, "call setup() before asking for a dataloader"
+        return self._loader(self._test_ids(self.index), hp.val_batches, hp.seed + 2_000_003, fixed=True,
+                            augment=False)
+
+    def predict_dataloader(self) -> DataLoader:
+        """Every frame of ``predict_split``'s demos, per camera, in order (see :class:`RecordingChunks`)."""
+        if self.index is None or self.cache is None:
+            raise RuntimeError("call setup() before asking for a dataloader")
+        dataset = RecordingChunks(self.index, self.cache, self._predict_ids(self.index))
+        return DataLoader(dataset, batch_size=None, shuffle=False, num_workers=self.hparams.num_workers)
 
     def val_dataloader(self) -> DataLoader:
         """``val_batches`` batches of the val split, the same every epoch, not augmented."""

@@ -286,6 +286,9 @@ class TCNModule(L.LightningModule):
     def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         return self._step(batch, "val")
 
+    def on_test_epoch_start(self) -> None:
+        self.miner.set_progress(0.0)  # as validation: the paper's strict semi-hard triplets
+
     def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         return self._step(batch, "test")
 
