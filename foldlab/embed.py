@@ -12,11 +12,8 @@ hash and global step; every metric that foldlab writes carries it.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
-import os
-import pathlib
 import re
 import time
 import warnings
@@ -28,6 +25,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from foldlab.atomic import atomic_save_npy, atomic_write_text
+from foldlab.checkpoint import (
+    CheckpointError,
+    allowlisted,
+    check_weights,
+    datamodule_state,
+    file_sha256,
+    load_checkpoint,
+    training_cameras,
+    trusted_checkpoints,
+)
 from foldlab.data import Demo
 from foldlab.errors import FoldlabError
 
@@ -39,37 +46,9 @@ __all__ = ["CameraMismatchError", "CheckpointError", "Embedder", "EmbedderInfo",
 # Bump when the on-disk embedding format or the preprocessing changes, so old caches are not read.
 EMBED_CACHE_VERSION = 1
 
-TRUST_ENV = "FOLDLAB_TRUST_CHECKPOINTS"
-#: What an untrusted checkpoint may hold besides tensors and plain containers (torch's weights_only set).
-#: foldlab's own checkpoints (``foldlab fit``, a TCNModule saved by Lightning) need nothing more; a path given
-#: as a ``pathlib`` object to the data module's ``root`` or ``cache_dir`` is pickled as one of these, and
-#: building a path runs no code.
-SAFE_GLOBALS = (pathlib.PosixPath, pathlib.PurePosixPath, pathlib.WindowsPath, pathlib.PureWindowsPath)
-
-
-class CheckpointError(FoldlabError):
-    """A checkpoint that cannot be used: missing, unreadable, not a TCNModule, or its weights did not load."""
-
 
 class CameraMismatchError(FoldlabError):
     """Frames from a number of cameras other than the model was trained (and its experts recorded) with."""
-
-
-_HASHES: dict[tuple[str, int, int], str] = {}
-
-
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 of a file's content (memoised on path, size and mtime, so a checkpoint is read once)."""
-    p = Path(path).resolve()
-    st = p.stat()
-    key = (str(p), st.st_size, st.st_mtime_ns)
-    if key not in _HASHES:
-        h = hashlib.sha256()
-        with open(p, "rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
-                h.update(chunk)
-        _HASHES[key] = h.hexdigest()
-    return _HASHES[key]
 
 
 @dataclass
@@ -104,29 +83,6 @@ class EmbedderInfo:
 
 def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]", "_", name)
-
-
-def _datamodule_state(ckpt: dict[str, Any]) -> dict[str, Any]:
-    """What a LightningDataModule's ``state_dict()`` saved (under its class name), if it looks like foldlab's."""
-    for key, value in ckpt.items():
-        if key in ("state_dict", "hyper_parameters", "datamodule_hyper_parameters", "optimizer_states",
-                   "lr_schedulers", "callbacks", "loops"):
-            continue
-        if isinstance(value, dict) and ("cameras" in value or "experts" in value):
-            return dict(value)
-    return {}
-
-
-def _training_cameras(ckpt: dict[str, Any]) -> list[str] | None:
-    """Camera names recorded at training time, wherever the model or data module put them."""
-    hp = ckpt.get("hyper_parameters") or {}
-    for key in ("cameras", "camera_names"):
-        if isinstance(hp.get(key), list | tuple) and hp[key]:
-            return [str(c) for c in hp[key]]
-    cams = _datamodule_state(ckpt).get("cameras")
-    if isinstance(cams, list | tuple) and cams:
-        return [str(c) for c in cams]
-    return None
 
 
 class Embedder:
@@ -200,12 +156,12 @@ class Embedder:
                 f"{path}: checkpoint not found (pass --ckpt PATH to a .ckpt written by `foldlab fit`)"
             )
         trusted = trusted_checkpoints() if trust is None else bool(trust)
-        ckpt = _load_checkpoint(path, trusted)
+        ckpt = load_checkpoint(path, trusted)
         if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
             raise CheckpointError(f"{path}: not a Lightning checkpoint (no 'state_dict' key)")
         load_plugins(checkpoint=ckpt)  # its backbone / miner may come from a plugin
         try:
-            with _allowlisted(), warnings.catch_warnings():
+            with allowlisted(), warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message=".*weights_only.*")
                 model = TCNModule.load_from_checkpoint(path, map_location="cpu", weights_only=not trusted)
         except Exception as exc:
@@ -213,13 +169,16 @@ class Embedder:
                 f"{path}: cannot build a TCNModule from this checkpoint ({type(exc).__name__}: {exc})"
             ) from exc
         model.eval()
-        checked = _check_weights(model, ckpt["state_dict"], path)
+        checked = check_weights(model, ckpt["state_dict"], path)
         info = _info_of(path, ckpt, model, device, checked)
-        return cls(model, info.image_size, device=device, batch_size=batch_size, cache_dir=cache_dir, info=info)
+        return cls(
+            model, info.image_size, device=device, batch_size=batch_size, cache_dir=cache_dir, info=info
+        )
 
     # ------------------------------------------------------------------ cameras
-    def check_cameras(self, cameras: int | Sequence[str], expected: int | Sequence[str] | None = None,
-                      what: str = "input") -> None:
+    def check_cameras(
+        self, cameras: int | Sequence[str], expected: int | Sequence[str] | None = None, what: str = "input"
+    ) -> None:
         """Raise :class:`CameraMismatchError` when ``cameras`` (a count or names) differs in number from
         ``expected`` (default: the training cameras recorded in the checkpoint, when recorded)."""
         ref = expected if expected is not None else self.info.cameras
@@ -231,7 +190,8 @@ class Embedder:
             ref_names = "" if isinstance(ref, int) else f" ({', '.join(ref)})"
             got = "" if isinstance(cameras, int) else f" ({', '.join(cameras)})"
             raise CameraMismatchError(
-                f"{what} has {n} camera(s){got}, but the model was trained with {m}{ref_names}; give one video "
+                f"{what} has {n} camera(s){got}, but the model was trained with {m}{ref_names}; give one "
+                f"video "
                 f"per training camera, in that order (or choose cameras with --cameras)"
             )
 
@@ -242,7 +202,9 @@ class Embedder:
         s = self.image_size
         if frames.shape[1:3] == (s, s):
             return frames
-        return np.stack([cv2.resize(np.ascontiguousarray(f), (s, s), interpolation=cv2.INTER_AREA) for f in frames])
+        return np.stack(
+            [cv2.resize(np.ascontiguousarray(f), (s, s), interpolation=cv2.INTER_AREA) for f in frames]
+        )
 
     def embed_images(self, images: np.ndarray) -> np.ndarray:
         """(N, H, W, 3) uint8 RGB -> (N, d) float32 (resized to ``image_size``, batched, no grad)."""
@@ -286,7 +248,8 @@ class Embedder:
         from foldlab.data import frame_files
 
         h = hashlib.sha256(
-            f"v{EMBED_CACHE_VERSION}|{self.info.sha256 or id(self.model)}|{self.image_size}|{demo.num_frames}".encode()
+            f"v{EMBED_CACHE_VERSION}|{self.info.sha256 or id(self.model)}|{self.image_size}|"
+            f"{demo.num_frames}".encode()
         )
         for cam, src in demo.cameras.items():
             src = Path(src)
@@ -302,7 +265,9 @@ class Embedder:
         model_dir = (self.info.sha256 or f"unsaved-{id(self.model)}")[:16]
         return self.cache_dir / "embeddings" / model_dir / f"{_safe(demo.id)}-{self.cache_key(demo)}.npy"
 
-    def embed_demo(self, demo: Demo, *, frames: np.ndarray | None = None, use_cache: bool = True) -> np.ndarray:
+    def embed_demo(
+        self, demo: Demo, *, frames: np.ndarray | None = None, use_cache: bool = True
+    ) -> np.ndarray:
         """A :class:`foldlab.data.Demo`'s embeddings, (V, T, d) float32, cameras in ``demo.cameras`` order.
 
         Read from the cache when this checkpoint has embedded these files before; otherwise decoded
@@ -328,7 +293,9 @@ class Embedder:
             atomic_save_npy(path, emb)
             meta = path.with_suffix(".json")
             if not meta.exists():
-                atomic_write_text(meta, json.dumps({"demo": demo.id, "path": str(demo.path), **self.info.to_dict()}))
+                atomic_write_text(
+                    meta, json.dumps({"demo": demo.id, "path": str(demo.path), **self.info.to_dict()})
+                )
         return emb
 
     def ms_per_image(self) -> float:
@@ -336,66 +303,9 @@ class Embedder:
         return 1000.0 * self.seconds / self.images if self.images else float("nan")
 
 
-def _check_weights(model: torch.nn.Module, state_dict: dict[str, torch.Tensor], path: Path) -> int:
-    """Compare every checkpoint tensor with the model's; raise when one is missing or differs."""
-    import torch
-
-    loaded = model.state_dict()
-    missing = [k for k in state_dict if k not in loaded]
-    if missing:
-        raise CheckpointError(f"{path}: {len(missing)} checkpoint tensors have no place in the model, e.g. {missing[:3]}")
-    for key, value in state_dict.items():
-        if not isinstance(value, torch.Tensor):
-            continue
-        mine = loaded[key].detach().cpu()
-        if mine.shape != value.shape or not torch.equal(mine, value.cpu().to(mine.dtype)):
-            raise CheckpointError(f"{path}: tensor {key!r} of the loaded model differs from the checkpoint's")
-    if not state_dict:
-        raise CheckpointError(f"{path}: the checkpoint's state_dict is empty")
-    return len(state_dict)
-
-
-def trusted_checkpoints() -> bool:
-    """True when ``FOLDLAB_TRUST_CHECKPOINTS`` is set to 1/true/yes: checkpoints may then run code on load."""
-    return os.environ.get(TRUST_ENV, "").strip().lower() in ("1", "true", "yes")
-
-
-def _allowlisted() -> contextlib.AbstractContextManager[Any]:
-    import torch
-
-    scope = getattr(torch.serialization, "safe_globals", None)  # torch >= 2.5
-    return scope(list(SAFE_GLOBALS)) if scope is not None else contextlib.nullcontext()
-
-
-def _load_checkpoint(path: Path, trusted: bool) -> dict[str, Any]:
-    """The checkpoint's content; untrusted files only with tensors, containers and :data:`SAFE_GLOBALS`."""
-    import pickle
-
-    import torch
-
-    try:
-        with _allowlisted():
-            return torch.load(path, map_location="cpu", weights_only=not trusted)
-    except pickle.UnpicklingError as exc:
-        text = str(exc)
-        if not trusted and "Weights only load failed" in text:
-            found = re.search(r"(Unsupported (?:global|operand)|Trying to call reduce)[^.\n]*", text)
-            needs = f" ({found.group(0).strip()})" if found else ""
-            raise CheckpointError(
-                f"{path}: refused to load: its pickle needs more than tensors and plain containers{needs}, "
-                f"and unpickling it could run code; if you trust where it comes from, pass trust=True "
-                f"(--trust-checkpoint) or set {TRUST_ENV}=1"
-            ) from None
-        raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {_first_line(exc)})") from exc
-    except Exception as exc:
-        raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {_first_line(exc)})") from exc
-
-
-def _first_line(exc: BaseException) -> str:
-    return (str(exc).strip().splitlines() or [""])[0]
-
-
-def _info_of(path: Path, ckpt: dict[str, Any], model: torch.nn.Module, device: str, checked: int) -> EmbedderInfo:
+def _info_of(
+    path: Path, ckpt: dict[str, Any], model: torch.nn.Module, device: str, checked: int
+) -> EmbedderInfo:
     hp = dict(ckpt.get("hyper_parameters") or {})
     dm = dict(ckpt.get("datamodule_hyper_parameters") or {})
     image_size = hp.get("image_size") or dict(getattr(model, "hparams", {}) or {}).get("image_size")
@@ -409,9 +319,9 @@ def _info_of(path: Path, ckpt: dict[str, Any], model: torch.nn.Module, device: s
         epoch=ckpt.get("epoch"),
         image_size=int(image_size),
         dim=hp.get("embedding_dim") or hp.get("dim"),
-        cameras=_training_cameras(ckpt),
+        cameras=training_cameras(ckpt),
         device=str(device),
         weights_checked=checked,
         datamodule=dm,
-        datamodule_state=_datamodule_state(ckpt),
+        datamodule_state=datamodule_state(ckpt),
     )

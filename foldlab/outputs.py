@@ -19,8 +19,14 @@ def progress_bar(iterable: Iterable[T], desc: str, total: int | None, enabled: b
     """``iterable`` wrapped in a tqdm bar; ``enabled=None`` shows it on a terminal only."""
     from tqdm.auto import tqdm
 
-    return tqdm(iterable, desc=desc, total=total, disable=None if enabled is None else not enabled,
-                leave=False, dynamic_ncols=True)
+    return tqdm(
+        iterable,
+        desc=desc,
+        total=total,
+        disable=None if enabled is None else not enabled,
+        leave=False,
+        dynamic_ncols=True,
+    )
 
 
 def jsonable(obj: Any) -> Any:

@@ -151,7 +151,8 @@ class ProgressEstimator:
                 )
             if a.shape[1] < 2:
                 raise FoldlabError(
-                    f"experts[{i}]: {a.shape[1]} frame(s) (shape {a.shape}); an expert needs at least 2 frames "
+                    f"experts[{i}]: {a.shape[1]} frame(s) (shape {a.shape}); an expert needs at least 2 "
+                    f"frames "
                     f"(its progress runs from frame 0 to frame M-1)"
                 )
             if a.shape[0] == 0 or a.shape[2] == 0:
@@ -159,7 +160,8 @@ class ProgressEstimator:
             _check_finite(a, f"experts[{i}]")
             if out and (a.shape[0], a.shape[2]) != (out[0].shape[0], out[0].shape[2]):
                 raise FoldlabError(
-                    f"experts[{i}]: shape {a.shape} has {a.shape[0]} camera(s) and dimension {a.shape[2]}, but "
+                    f"experts[{i}]: shape {a.shape} has {a.shape[0]} camera(s) and dimension {a.shape[2]}, "
+                    f"but "
                     f"experts[0] has shape {out[0].shape}; all experts need the same cameras and dimension"
                 )
             out.append(np.ascontiguousarray(a, dtype=np.float64))
@@ -193,7 +195,8 @@ class ProgressEstimator:
                 lab = np.asarray(lab, dtype=np.float64)
                 if lab.shape != (m,) or not np.all(np.isfinite(lab)):
                     raise FoldlabError(
-                        f"coordinate[{i}]: expected {m} finite values (expert {i}'s frames); got shape {lab.shape}"
+                        f"coordinate[{i}]: expected {m} finite values (expert {i}'s frames); got shape "
+                        f"{lab.shape}"
                     )
                 out.append(lab)
             return [out for _ in range(self.n_channels)]
@@ -268,7 +271,8 @@ class ProgressEstimator:
 
     def __repr__(self) -> str:
         return (
-            f"ProgressEstimator({len(self.experts)} experts, aligner={self.aligner!r}, fusion={self.fusion!r}, "
+            f"ProgressEstimator({len(self.experts)} experts, aligner={self.aligner!r}, "
+            f"fusion={self.fusion!r}, "
             f"cameras={self.cameras.name!r}, coordinate={self.coordinate!r}, mode={self.mode!r})"
         )
 

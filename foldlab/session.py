@@ -23,7 +23,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from foldlab.aligners.base import Aligner
-from foldlab.data import Demo, DemoIndex, load_dataset, read_id_list
+from foldlab.bundle import BundleEmbedder, is_bundle, open_bundle
+from foldlab.data import Demo, DemoIndex, load_dataset, read_demo_frames, read_id_list
 from foldlab.embed import CameraMismatchError, Embedder
 from foldlab.errors import FoldlabError
 from foldlab.fusion.experts import ExpertFusion
@@ -54,9 +55,11 @@ class SessionError(FoldlabError):
 class ScoringOptions:
     """How progress is scored; recorded beside every result.
 
-    aligner / fusion: ``ALIGNERS`` / ``FUSIONS`` specs (name, mapping or class_path), as the progress API takes.
+    aligner / fusion: ``ALIGNERS`` / ``FUSIONS`` specs (name, mapping or class_path), as the progress API
+    takes.
     max_step: the aligner's bounded step (paper: 10); ``None`` keeps the aligner's default.
-    cameras: multi-camera fusion (``mean``, ``concat``, ``per_camera``); coordinate: expert progress coordinate.
+    cameras: multi-camera fusion (``mean``, ``concat``, ``per_camera``); coordinate: the expert progress
+    coordinate.
     """
 
     error: ClassVar[type[FoldlabError]] = SessionError
@@ -73,7 +76,9 @@ class ScoringOptions:
         names = [f.name for f in fields(cls)]
         unknown = sorted(set(values) - set(names))
         if unknown:
-            raise cls.error(f"evaluation option(s) {', '.join(unknown)} not known; accepted: {', '.join(names)}")
+            raise cls.error(
+                f"evaluation option(s) {', '.join(unknown)} not known; accepted: {', '.join(names)}"
+            )
         return cls(**{k: v for k, v in values.items() if v is not None})
 
     def aligner_spec(self) -> AlignerSpec:
@@ -90,8 +95,10 @@ class ScoringOptions:
             else:
                 spec["max_step"] = int(self.max_step)
             return spec
-        raise self.error(f"max_step={self.max_step} cannot be applied to an aligner object {spec!r}; "
-                         "set it on the aligner itself")
+        raise self.error(
+            f"max_step={self.max_step} cannot be applied to an aligner object {spec!r}; "
+            "set it on the aligner itself"
+        )
 
     def scoring(self) -> ScoringOptions:
         """Only the scoring fields (a subclass's extra fields dropped)."""
@@ -107,15 +114,16 @@ class ScoringOptions:
 
 @dataclass
 class Session:
-    """A loaded checkpoint with its experts: what every scorer of foldlab needs.
+    """A loaded checkpoint (or exported bundle) with its experts: what every scorer of foldlab needs.
 
     ``cameras`` are the training cameras the input streams are, in input order (all of them by default);
-    ``experts`` the expert demos, in the estimator's order.
+    ``experts`` the expert demos, in the estimator's order. A bundle (:mod:`foldlab.bundle`) has no dataset:
+    its ``index`` is None and ``experts`` empty; its experts' embeddings and coordinates come with it.
     """
 
     options: ScoringOptions
-    embedder: Embedder
-    index: DemoIndex
+    embedder: Embedder | BundleEmbedder
+    index: DemoIndex | None
     experts: list[Demo]
     estimator: ProgressEstimator
     cameras: list[str]
@@ -149,13 +157,17 @@ class Session:
         """Progress (T,) of a :class:`foldlab.data.Demo` (embeddings cached); its cameras are taken by the
         session's camera names when it has them, else in order."""
         names = list(demo.cameras)
-        emb = self.embedder.embed_demo(demo)
-        if set(self.cameras) <= set(names):
-            emb = emb[[names.index(c) for c in self.cameras]]
-        return self.score_embeddings(emb)
+        chosen = [names.index(c) for c in self.cameras] if set(self.cameras) <= set(names) else None
+        if isinstance(self.embedder, Embedder):
+            emb = self.embedder.embed_demo(demo)
+            return self.score_embeddings(emb if chosen is None else emb[chosen])
+        cameras = None if chosen is None else self.cameras
+        return self.score_frames(read_demo_frames(demo, size=self.embedder.image_size, cameras=cameras))
 
 
-def select_cameras(training: Sequence[str], names: Sequence[str] | None, given: int | None = None) -> list[int]:
+def select_cameras(
+    training: Sequence[str], names: Sequence[str] | None, given: int | None = None
+) -> list[int]:
     """Positions of ``names`` among the ``training`` cameras (all of them when ``names`` is None).
 
     ``given`` is the number of input streams; it must equal the number of cameras selected.
@@ -180,10 +192,12 @@ def select_cameras(training: Sequence[str], names: Sequence[str] | None, given: 
     return picked
 
 
-def load_index_for(embedder: Embedder, data: str | Path | None = None,
-                   experts_file: str | Path | None = None) -> DemoIndex:
+def load_index_for(
+    embedder: Embedder, data: str | Path | None = None, experts_file: str | Path | None = None
+) -> DemoIndex:
     """The dataset a checkpoint is scored on: ``data`` or the training root recorded in the checkpoint,
-    read with the training run's split seed and fractions (so the drawn experts and test split are the same)."""
+    read with the training run's split seed and fractions (so the drawn experts and test split are the
+    same)."""
     dm = dict(embedder.info.datamodule or {})
     root = data if data is not None else dm.get("root")
     if root is None:
@@ -263,8 +277,10 @@ def session_for(
     picked = select_cameras(index.cameras, camera_names, streams)
     experts = index.expert_demos()
     if not experts:
-        raise SessionError(f"{index.root}: no expert demos to measure progress against (write experts.txt, "
-                           "or keep expert_fraction > 0)")
+        raise SessionError(
+            f"{index.root}: no expert demos to measure progress against (write experts.txt, "
+            "or keep expert_fraction > 0)"
+        )
     bar = progress_bar(experts, "embed experts", len(experts), progress_bar_enabled)
     embs = [embedder.embed_demo(d)[picked] for d in bar]
     estimator = build_estimator(embs, options, experts)
@@ -311,9 +327,32 @@ def open_session(
 ) -> Session:
     """Load ``ckpt`` (safely: see :meth:`foldlab.embed.Embedder.from_checkpoint` and ``trust``), read the
     experts of ``data`` (default: the training dataset recorded in the checkpoint), embed them (cached) and
-    build the progress estimator for ``streams`` input cameras (named by ``camera_names``)."""
-    embedder, index = open_model(ckpt, data=data, experts_file=experts_file, device=device, cache_dir=cache_dir,
-                                 trust=trust)
+    build the progress estimator for ``streams`` input cameras (named by ``camera_names``).
+
+    ``ckpt`` may also be an exported bundle folder (``foldlab export``): its experts and options come with it,
+    so ``data``, ``experts_file`` and ``options`` do not apply."""
+    if is_bundle(ckpt):
+        return _bundle_session(ckpt, camera_names, streams)
+    embedder, index = open_model(
+        ckpt, data=data, experts_file=experts_file, device=device, cache_dir=cache_dir, trust=trust
+    )
     assert index is not None  # required=True: load_index_for raised otherwise
-    return session_for(embedder, index, options, camera_names=camera_names, streams=streams,
-                       progress_bar_enabled=progress_bar)
+    return session_for(
+        embedder,
+        index,
+        options,
+        camera_names=camera_names,
+        streams=streams,
+        progress_bar_enabled=progress_bar,
+    )
+
+
+def _bundle_session(path: str | Path, camera_names: Sequence[str] | None, streams: int | None) -> Session:
+    bundle = open_bundle(path)
+    picked = select_cameras(bundle.cameras, camera_names, streams)
+    opts = bundle.options
+    options = ScoringOptions(aligner=opts["aligner"], fusion=opts["fusion"], cameras=opts["cameras"],
+                             coordinate="bundle")
+    experts = [e[picked] for e in bundle.experts]
+    return Session(options, bundle.embedder, None, [], bundle.estimator(picked),
+                   [bundle.cameras[i] for i in picked], experts)

@@ -212,7 +212,8 @@ def test_embedder_loads_checkpoint_in_eval_mode_and_checks_weights(tiny_ckpt: Pa
 
 
 def test_weight_check_catches_a_model_that_differs_from_its_checkpoint(tiny_ckpt: Path) -> None:
-    from foldlab.embed import CheckpointError, Embedder, _check_weights
+    from foldlab.checkpoint import check_weights as _check_weights
+    from foldlab.embed import CheckpointError, Embedder
 
     emb = Embedder.from_checkpoint(tiny_ckpt)
     sd = torch.load(tiny_ckpt, map_location="cpu", weights_only=False)["state_dict"]

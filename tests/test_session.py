@@ -67,7 +67,8 @@ def test_a_checkpoint_whose_pickle_runs_code_is_refused_in_one_line(tmp_path: Pa
 
 
 def test_foldlab_checkpoints_need_no_trust(ckpt: Path, tmp_path: Path, monkeypatch) -> None:
-    from foldlab.embed import SAFE_GLOBALS, Embedder, _load_checkpoint
+    from foldlab.checkpoint import SAFE_GLOBALS, load_checkpoint
+    from foldlab.embed import Embedder
 
     monkeypatch.delenv("FOLDLAB_TRUST_CHECKPOINTS", raising=False)
     emb = Embedder.from_checkpoint(ckpt, cache_dir=tmp_path / "cache")  # weights_only=True
@@ -75,7 +76,7 @@ def test_foldlab_checkpoints_need_no_trust(ckpt: Path, tmp_path: Path, monkeypat
     # A data-module path given as a pathlib object is one of the few types allowed.
     plain = tmp_path / "paths.ckpt"
     torch.save({"state_dict": {}, "datamodule_hyper_parameters": {"root": Path("/data/x")}}, plain)
-    assert _load_checkpoint(plain, trusted=False)["datamodule_hyper_parameters"]["root"] == Path("/data/x")
+    assert load_checkpoint(plain, trusted=False)["datamodule_hyper_parameters"]["root"] == Path("/data/x")
     assert type(Path("/data/x")) in SAFE_GLOBALS
 
 

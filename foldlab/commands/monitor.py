@@ -23,19 +23,49 @@ def configure(parser: argparse.ArgumentParser) -> None:
     # One thread: a frame's few images gain little from intra-op parallelism, and threads that spin on a
     # shared CPU multiply the latency (measured: 10x on a loaded 2-core machine).
     add_model_options(parser, threads=1)
-    parser.add_argument("--source", nargs="+", required=True, metavar="FILE|CAMERA_INDEX",
-                        help="video file, frame folder or camera index; one per camera, in training-camera order")
+    parser.add_argument(
+        "--source",
+        nargs="+",
+        required=True,
+        metavar="FILE|CAMERA_INDEX",
+        help="video file, frame folder or camera index; one per camera, in training-camera order",
+    )
     add_input_options(parser, what="sources")
-    add_output_options(parser, out_default=None,
-                       out_help="write monitor.csv, monitor.png and monitor.json into this folder",
-                       json_help="the summary")
-    parser.add_argument("--realtime", action="store_true", help="pace a file at its frame rate, as a camera delivers it")
-    parser.add_argument("--target-fps", type=float, default=10.0, help="rate the summary checks against (default: 10)")
+    add_output_options(
+        parser,
+        out_default=None,
+        out_help="write monitor.csv, monitor.png and monitor.json into this folder",
+        json_help="the summary",
+    )
+    parser.add_argument(
+        "--realtime", action="store_true", help="pace a file at its frame rate, as a camera delivers it"
+    )
+    parser.add_argument(
+        "--target-fps", type=float, default=10.0, help="rate the summary checks against (default: 10)"
+    )
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
-    parser.add_argument("--every", type=int, default=1, metavar="N", help="print every N-th frame (default: 1)")
+    parser.add_argument(
+        "--every", type=int, default=1, metavar="N", help="print every N-th frame (default: 1)"
+    )
     parser.add_argument("--quiet", action="store_true", help="print only the summary")
-    parser.add_argument("--csv", metavar="FILE", help="write per-frame progress, band and latencies to this CSV")
+    parser.add_argument(
+        "--csv", metavar="FILE", help="write per-frame progress, band and latencies to this CSV"
+    )
     parser.add_argument("--plot", metavar="FILE.png", help="write the progress curve at the end")
+    parser.add_argument(
+        "--frame-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="seconds to wait for a camera's next frame before saying so (default: 5; 0: wait forever)",
+    )
+    parser.add_argument(
+        "--frame-retries",
+        type=int,
+        default=3,
+        metavar="N",
+        help="waits of --frame-timeout before the monitor gives up on a stalled camera (default: 3)",
+    )
     add_scoring_options(parser)
 
 
@@ -52,25 +82,50 @@ def run(args: argparse.Namespace) -> int:
         # Open the sources first: an unreadable video fails before the model loads.
         for s in args.source:
             open_source(s).close()
-        session = open_session(args.ckpt, data=args.data, experts_file=args.experts, camera_names=args.camera_names,
-                               streams=len(args.source), device=args.device, cache_dir=args.cache_dir,
-                               options=options_from_args(args), trust=trust_of(args))
+        session = open_session(
+            args.ckpt,
+            data=args.data,
+            experts_file=args.experts,
+            camera_names=args.camera_names,
+            streams=len(args.source),
+            device=args.device,
+            cache_dir=args.cache_dir,
+            options=options_from_args(args),
+            trust=trust_of(args),
+        )
         out = Path(args.out) if args.out else None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
         csv_out = args.csv or (out / "monitor.csv" if out else None)
         plot_out = args.plot or (out / "monitor.png" if out else None)
         json_out = args.json or (str(out / "monitor.json") if out else None)
-        print(f"monitoring {', '.join(args.source)} as camera(s) {', '.join(session.cameras)} against "
-              f"{len(session.experts)} experts on {hardware_string(args.device)}")
-        summary = monitor(session, args.source, realtime=args.realtime, max_frames=args.max_frames,
-                          target_fps=args.target_fps, fps=args.fps, echo=None if args.quiet else _print,
-                          every=args.every, csv_out=csv_out, plot_out=plot_out)
+        print(
+            f"monitoring {', '.join(args.source)} as camera(s) {', '.join(session.cameras)} against "
+            f"{len(session.expert_embeddings)} experts on {hardware_string(args.device)}"
+        )
+        summary = monitor(
+            session,
+            args.source,
+            realtime=args.realtime,
+            max_frames=args.max_frames,
+            target_fps=args.target_fps,
+            fps=args.fps,
+            echo=None if args.quiet else _print,
+            every=args.every,
+            csv_out=csv_out,
+            plot_out=plot_out,
+            frame_timeout=args.frame_timeout or None,
+            frame_retries=args.frame_retries,
+        )
         print(summary.report())
         if json_out:
-            info = {**summary.to_dict(), "hardware": hardware_string(args.device), "sources": list(args.source),
-                    "checkpoint": session.embedder.info.to_dict()}
+            info = {
+                **summary.to_dict(),
+                "hardware": hardware_string(args.device),
+                "sources": list(args.source),
+                "checkpoint": session.embedder.info.to_dict(),
+            }
             write_json(info, json_out)
-        return 0
+        return summary.status  # 0, or 3 when a camera stalled (the summary says which)
 
     return guarded("monitor", go)

@@ -1,11 +1,12 @@
 """Command-line options that foldlab's tool subcommands share, so the same thing has the same flag everywhere.
 
-- the model and its experts: ``--ckpt``, ``--data``, ``--experts``, ``--device``, ``--cache-dir``, ``--threads``,
-  ``--trust-checkpoint`` (:func:`add_model_options`);
-- progress estimation: ``--aligner``, ``--max-step``, ``--fusion``, ``--camera-fusion``, ``--coordinate``, each
-  help listing every registered choice, plugins' included (:func:`add_scoring_options`);
+- the model and its experts: ``--ckpt``, ``--data``, ``--experts``, ``--device``, ``--cache-dir``,
+  ``--threads``, ``--trust-checkpoint`` (:func:`add_model_options`);
+- progress estimation: ``--aligner``, ``--max-step``, ``--fusion``, ``--camera-fusion``, ``--coordinate``,
+  each help listing every registered choice, plugins' included (:func:`add_scoring_options`);
 - the inputs' cameras: ``--camera-names`` and ``--fps`` (:func:`add_input_options`);
-- outputs: ``--out DIR`` (the output folder) and ``--json [FILE]`` (the result as JSON, on stdout without FILE)
+- outputs: ``--out DIR`` (the output folder) and ``--json [FILE]`` (the result as JSON, on stdout without
+  FILE)
   (:func:`add_output_options`).
 
 Nothing below ``foldlab/commands/`` imports this module.
@@ -35,7 +36,8 @@ __all__ = [
 
 
 def registry_spec(text: str) -> str | dict[str, Any]:
-    """A registry spec from the command line: a name, or a YAML/JSON mapping like '{name: dtw, max_step: 3}'."""
+    """A registry spec from the command line: a name, or a YAML/JSON mapping such as
+    '{name: dtw, max_step: 3}'."""
     text = text.strip()
     if text.startswith("{"):
         import yaml
@@ -50,39 +52,69 @@ def registry_spec(text: str) -> str | dict[str, Any]:
     return text
 
 
-def add_model_options(parser: argparse.ArgumentParser, *, ckpt_required: bool = True,
-                      threads: int | None = None) -> None:
+def add_model_options(
+    parser: argparse.ArgumentParser, *, ckpt_required: bool = True, threads: int | None = None
+) -> None:
     """Options every tool that loads a checkpoint shares (checkpoint, dataset of experts, device, cache)."""
-    parser.add_argument("--ckpt", required=ckpt_required, metavar="CKPT",
-                        help="checkpoint (.ckpt) written by foldlab fit")
-    parser.add_argument("--data", metavar="DIR",
-                        help="dataset (DATA.md layout); default: the one the checkpoint was trained on")
-    parser.add_argument("--experts", metavar="FILE",
-                        help="expert ids, one per line (default: the dataset's experts.txt or the drawn ones)")
+    parser.add_argument(
+        "--ckpt", required=ckpt_required, metavar="CKPT", help="checkpoint (.ckpt) written by foldlab fit"
+    )
+    parser.add_argument(
+        "--data",
+        metavar="DIR",
+        help="dataset (DATA.md layout); default: the one the checkpoint was trained on",
+    )
+    parser.add_argument(
+        "--experts",
+        metavar="FILE",
+        help="expert ids, one per line (default: the dataset's experts.txt or the drawn ones)",
+    )
     parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
-    parser.add_argument("--cache-dir", metavar="DIR",
-                        help="embedding cache root (default: $FOLDLAB_CACHE or ~/.cache/foldlab)")
-    parser.add_argument("--threads", type=int, default=threads, metavar="N",
-                        help="torch CPU threads" + (f" (default: {threads})" if threads else " (default: torch's)"))
-    parser.add_argument("--trust-checkpoint", action="store_true",
-                        help="allow a checkpoint whose pickle holds more than tensors and plain containers "
-                             "(it can run code on load: only for files you trust; or FOLDLAB_TRUST_CHECKPOINTS=1)")
+    parser.add_argument(
+        "--cache-dir",
+        metavar="DIR",
+        help="embedding cache root (default: $FOLDLAB_CACHE or ~/.cache/foldlab)",
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=threads,
+        metavar="N",
+        help="torch CPU threads" + (f" (default: {threads})" if threads else " (default: torch's)"),
+    )
+    parser.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="allow a checkpoint whose pickle holds more than tensors and plain containers "
+        "(it can run code on load: only for files you trust; or FOLDLAB_TRUST_CHECKPOINTS=1)",
+    )
 
 
 def add_input_options(parser: argparse.ArgumentParser, *, what: str = "inputs") -> None:
     """``--camera-names`` (which training cameras the inputs are) and ``--fps`` (when a video states none)."""
-    parser.add_argument("--camera-names", nargs="+", metavar="CAM",
-                        help=f"the training cameras the {what} show, in order (to use fewer cameras than trained)")
+    parser.add_argument(
+        "--camera-names",
+        nargs="+",
+        metavar="CAM",
+        help=f"the training cameras the {what} show, in order (to use fewer cameras than trained)",
+    )
     parser.add_argument("--fps", type=float, help=f"frame rate of the {what} when they do not state one")
 
 
-def add_output_options(parser: argparse.ArgumentParser, *, out_default: str | None,
-                       out_help: str, json_help: str) -> None:
+def add_output_options(
+    parser: argparse.ArgumentParser, *, out_default: str | None, out_help: str, json_help: str
+) -> None:
     """``--out DIR`` (the output folder) and ``--json [FILE]`` (the result as JSON; stdout without FILE)."""
     default = f" (default: {out_default})" if out_default else ""
     parser.add_argument("--out", default=out_default, metavar="DIR", help=f"{out_help}{default}")
-    parser.add_argument("--json", nargs="?", const="-", default=None, metavar="FILE",
-                        help=f"{json_help}, as JSON to FILE (to stdout without FILE)")
+    parser.add_argument(
+        "--json",
+        nargs="?",
+        const="-",
+        default=None,
+        metavar="FILE",
+        help=f"{json_help}, as JSON to FILE (to stdout without FILE)",
+    )
 
 
 def _choices(registry: Any) -> str:
@@ -96,17 +128,33 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     from foldlab.registry import ALIGNERS, FUSIONS
 
     g = parser.add_argument_group("progress estimation")
-    g.add_argument("--aligner", type=registry_spec, default="progress_dtw",
-                   help=f"aligner: {_choices(ALIGNERS)}; a name or a mapping such as '{{name: dtw, "
-                        "step_pattern: symmetric2}' (default: progress_dtw, the paper's)")
-    g.add_argument("--max-step", type=int, metavar="N", help="the aligner's bounded step in expert frames (paper: 10)")
-    g.add_argument("--fusion", type=registry_spec, default="paper",
-                   help=f"expert fusion: {_choices(FUSIONS)}; a name or a mapping (default: paper)")
-    g.add_argument("--camera-fusion", default="mean",
-                   help=f"multi-camera fusion: {', '.join(CAMERA_FUSIONS)} (default: mean)")
-    g.add_argument("--coordinate", default="time",
-                   help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; time is the "
-                        "paper's, the default), or expert_labels (the experts' own progress.csv)")
+    g.add_argument(
+        "--aligner",
+        type=registry_spec,
+        default="progress_dtw",
+        help=f"aligner: {_choices(ALIGNERS)}; a name or a mapping such as '{{name: dtw, "
+        "step_pattern: symmetric2}' (default: progress_dtw, the paper's)",
+    )
+    g.add_argument(
+        "--max-step", type=int, metavar="N", help="the aligner's bounded step in expert frames (paper: 10)"
+    )
+    g.add_argument(
+        "--fusion",
+        type=registry_spec,
+        default="paper",
+        help=f"expert fusion: {_choices(FUSIONS)}; a name or a mapping (default: paper)",
+    )
+    g.add_argument(
+        "--camera-fusion",
+        default="mean",
+        help=f"multi-camera fusion: {', '.join(CAMERA_FUSIONS)} (default: mean)",
+    )
+    g.add_argument(
+        "--coordinate",
+        default="time",
+        help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; time is the "
+        "paper's, the default), or expert_labels (the experts' own progress.csv)",
+    )
 
 
 def options_from_args(args: argparse.Namespace, cls: type | None = None, **extra: Any) -> Any:
@@ -114,8 +162,14 @@ def options_from_args(args: argparse.Namespace, cls: type | None = None, **extra
     from foldlab.session import ScoringOptions
 
     cls = cls or ScoringOptions
-    return cls(aligner=args.aligner, fusion=args.fusion, max_step=args.max_step, cameras=args.camera_fusion,
-               coordinate=args.coordinate, **extra)
+    return cls(
+        aligner=args.aligner,
+        fusion=args.fusion,
+        max_step=args.max_step,
+        cameras=args.camera_fusion,
+        coordinate=args.coordinate,
+        **extra,
+    )
 
 
 def apply_threads(args: argparse.Namespace) -> None:
@@ -132,7 +186,8 @@ def trust_of(args: argparse.Namespace) -> bool | None:
 
 
 def write_json(value: Any, target: str | None) -> None:
-    """``--json``: ``value`` (made strict JSON) to stdout (``-``) or written atomically to the file ``target``."""
+    """``--json``: ``value`` (made strict JSON) to stdout (``-``), or written atomically to the file
+    ``target``."""
     import json
 
     from foldlab.atomic import atomic_write_text

@@ -1,4 +1,4 @@
-"""`foldlab progress`: per-frame progress of one recording (CSV, plot with frames, optional annotated video)."""
+"""`foldlab progress`: per-frame progress of one recording (CSV, plot with frames, an annotated video)."""
 
 from __future__ import annotations
 
@@ -16,18 +16,30 @@ from foldlab.commands.options import (
     write_json,
 )
 
-HELP = "progress of one recording: one video per camera, or a demo folder -> CSV, plot (Fig. 7), annotated video"
+HELP = (
+    "progress of one recording: one video per camera, or a demo folder -> CSV, plot (Fig. 7), annotated video"
+)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("inputs", nargs="+", metavar="VIDEO|DEMO_DIR",
-                        help="one video (or frame folder) per camera in training-camera order, or one demo folder")
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="VIDEO|DEMO_DIR",
+        help="one video (or frame folder) per camera in training-camera order, or one demo folder",
+    )
     add_model_options(parser)
-    add_output_options(parser, out_default="progress", out_help="output folder",
-                       json_help="the per-frame progress and the files written")
+    add_output_options(
+        parser,
+        out_default="progress",
+        out_help="output folder",
+        json_help="the per-frame progress and the files written",
+    )
     add_input_options(parser, what="videos")
     parser.add_argument("--points", type=int, default=5, help="frames shown on the plot (default: 5)")
-    parser.add_argument("--video-out", metavar="FILE.mp4", help="also write the video with a progress bar drawn on it")
+    parser.add_argument(
+        "--video-out", metavar="FILE.mp4", help="also write the video with a progress bar drawn on it"
+    )
     add_scoring_options(parser)
 
 
@@ -39,18 +51,36 @@ def run(args: argparse.Namespace) -> int:
         from foldlab.tools.progress_job import progress_of, resolve_inputs
 
         recording = resolve_inputs(args.inputs, fps=args.fps)
-        session = open_session(args.ckpt, data=args.data, experts_file=args.experts, camera_names=args.camera_names,
-                               streams=len(recording.cameras), device=args.device, cache_dir=args.cache_dir,
-                               options=options_from_args(args), trust=trust_of(args))
+        session = open_session(
+            args.ckpt,
+            data=args.data,
+            experts_file=args.experts,
+            camera_names=args.camera_names,
+            streams=len(recording.cameras),
+            device=args.device,
+            cache_dir=args.cache_dir,
+            options=options_from_args(args),
+            trust=trust_of(args),
+        )
         result = progress_of(session, recording, args.out, n_points=args.points, video_out=args.video_out)
         p = result.progress
         if args.json:
-            write_json({"recording": recording.id, "fps": result.fps, "cameras": result.cameras,
-                        "progress": p, "files": result.files}, args.json)
+            write_json(
+                {
+                    "recording": recording.id,
+                    "fps": result.fps,
+                    "cameras": result.cameras,
+                    "progress": p,
+                    "files": result.files,
+                },
+                args.json,
+            )
             if args.json == "-":
                 return 0
-        print(f"{recording.id}: {p.size} frames at {result.fps:g} fps, cameras {', '.join(result.cameras)}; "
-              f"progress {p[0]:.3f} -> {p[-1]:.3f} (max {p.max():.3f})")
+        print(
+            f"{recording.id}: {p.size} frames at {result.fps:g} fps, cameras {', '.join(result.cameras)}; "
+            f"progress {p[0]:.3f} -> {p[-1]:.3f} (max {p.max():.3f})"
+        )
         for kind, path in result.files.items():
             print(f"  {kind}: {path}")
         return 0

@@ -17,7 +17,9 @@ from foldlab.fusion.band import band_z
 __all__ = ["band_coverage", "band_summary", "pooled_band"]
 
 
-def band_coverage(true: np.ndarray | None, lower: np.ndarray, upper: np.ndarray) -> dict[str, float | int | None]:
+def band_coverage(
+    true: np.ndarray | None, lower: np.ndarray, upper: np.ndarray
+) -> dict[str, float | int | None]:
     """``coverage`` (None without labels), mean ``width`` and the ``frames`` both count over."""
     lo, hi = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
     finite = np.isfinite(lo) & np.isfinite(hi)
@@ -44,5 +46,9 @@ def pooled_band(records: Sequence[Mapping[str, Any]]) -> dict[str, float | None]
 
 
 def band_summary(rows: Mapping[str, Mapping[str, Any]], level: float) -> dict[str, Any]:
-    """``metrics.json``'s ``band``: the nominal ``level``, its ``z`` and every row's pooled coverage and width."""
-    return {"level": level, "z": band_z(level), "rows": {name: dict(row["band"]) for name, row in rows.items()}}
+    """``metrics.json``'s ``band``: the nominal ``level``, its ``z``, every row's pooled coverage and width."""
+    return {
+        "level": level,
+        "z": band_z(level),
+        "rows": {name: dict(row["band"]) for name, row in rows.items()},
+    }

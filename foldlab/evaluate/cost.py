@@ -1,4 +1,4 @@
-"""Cost figures (EVALUATION.md "Cost"): latency summaries, peak memory and the hardware they were measured on."""
+"""Cost figures (EVALUATION.md "Cost"): latency summaries, peak memory, the hardware they were measured on."""
 
 from __future__ import annotations
 
@@ -15,7 +15,14 @@ if TYPE_CHECKING:
     from foldlab.data import Demo
     from foldlab.session import Session
 
-__all__ = ["cost_figures", "hardware", "hardware_string", "latency_summary", "peak_memory_mb", "split_stream_time"]
+__all__ = [
+    "cost_figures",
+    "hardware",
+    "hardware_string",
+    "latency_summary",
+    "peak_memory_mb",
+    "split_stream_time",
+]
 
 
 def _cpu_model() -> str:
@@ -62,7 +69,8 @@ def hardware_string(device: str = "cpu") -> str:
     h = hardware(device)
     gpu = f", GPU {h['gpu']}" if "gpu" in h else ""
     return (
-        f"{h['cpu']} ({h['cores']} cores, torch {h.get('torch', '?')} with {h.get('torch_threads', '?')} threads)"
+        f"{h['cpu']} ({h['cores']} cores, torch {h.get('torch', '?')} with "
+        f"{h.get('torch_threads', '?')} threads)"
         f"{gpu}, device {device}"
     )
 
@@ -87,7 +95,13 @@ def latency_summary(ms: Sequence[float]) -> dict[str, float]:
     """Mean, median, p95 and max of per-frame latencies in milliseconds (nan when empty)."""
     v = np.asarray(list(ms), dtype=np.float64)
     if v.size == 0:
-        return {"mean": float("nan"), "median": float("nan"), "p95": float("nan"), "max": float("nan"), "n": 0}
+        return {
+            "mean": float("nan"),
+            "median": float("nan"),
+            "p95": float("nan"),
+            "max": float("nan"),
+            "n": 0,
+        }
     return {
         "mean": float(v.mean()),
         "median": float(np.median(v)),
@@ -120,8 +134,9 @@ def split_stream_time(stream: object, total_s: float) -> tuple[float, float] | N
     return max(0.0, total_s - fuse_s), fuse_s
 
 
-def cost_figures(session: Session, demo: Demo, emb: np.ndarray, frames: int, score_s: float,
-                 frames_scored: int) -> dict[str, Any]:
+def cost_figures(
+    session: Session, demo: Demo, emb: np.ndarray, frames: int, score_s: float, frames_scored: int
+) -> dict[str, Any]:
     """The evaluation's cost figures: embedding time per image and per frame (all cameras), streaming
     align + fuse latency per frame on ``frames`` frames of ``demo`` (``emb``: its embeddings), the offline
     scoring time per frame (``score_s`` over ``frames_scored``), end-to-end rate, memory, hardware."""

@@ -19,10 +19,14 @@ __all__ = ["embedding_metrics"]
 
 def _per_camera(embs: Sequence[np.ndarray], fn: Any, options: EvalOptions) -> float:
     # TCC aligns single views: each camera on its own, then the mean over cameras.
-    return float(np.nanmean([fn([e[v] for e in embs], options.pairs, options.seed) for v in range(embs[0].shape[0])]))
+    return float(
+        np.nanmean([fn([e[v] for e in embs], options.pairs, options.seed) for v in range(embs[0].shape[0])])
+    )
 
 
-def _samples(demos: Sequence[Demo], table: Mapping[str, np.ndarray], labels: str) -> tuple[np.ndarray, np.ndarray]:
+def _samples(
+    demos: Sequence[Demo], table: Mapping[str, np.ndarray], labels: str
+) -> tuple[np.ndarray, np.ndarray]:
     # Every camera's frames are samples with the demo's labels (its progress or its phases).
     x = np.concatenate([table[d.id].reshape(-1, table[d.id].shape[-1]) for d in demos])
     y = np.concatenate([np.tile(np.asarray(getattr(d, labels)), table[d.id].shape[0]) for d in demos])
@@ -30,8 +34,12 @@ def _samples(demos: Sequence[Demo], table: Mapping[str, np.ndarray], labels: str
 
 
 def embedding_metrics(
-    embedder: Embedder, index: DemoIndex, demos: Sequence[Demo], embeddings: Mapping[str, np.ndarray],
-    options: EvalOptions, notes: list[str],
+    embedder: Embedder,
+    index: DemoIndex,
+    demos: Sequence[Demo],
+    embeddings: Mapping[str, np.ndarray],
+    options: EvalOptions,
+    notes: list[str],
 ) -> dict[str, Any]:
     """The embedding metrics that the data allows; what is switched off is said in ``notes``."""
     embs = [embeddings[d.id] for d in demos]

@@ -67,19 +67,29 @@ def evaluate_checkpoint(
     trust: bool | None = None,
     **option_kwargs: Any,
 ) -> dict[str, Any]:
-    """Evaluate a checkpoint on a dataset; writes the outputs under ``out`` (default: ``<ckpt dir>/../evaluation``)
+    """Evaluate a checkpoint on a dataset; writes the outputs under ``out`` (default:
+    ``<ckpt dir>/../evaluation``)
     and returns the ``metrics.json`` content. ``option_kwargs`` set :class:`EvalOptions` fields."""
     options = options or EvalOptions.from_mapping(option_kwargs)
-    session = open_session(ckpt, data=data, experts_file=experts_file, device=device, cache_dir=cache_dir,
-                           options=options, progress_bar=options.progress_bar, trust=trust)
+    session = open_session(
+        ckpt,
+        data=data,
+        experts_file=experts_file,
+        device=device,
+        cache_dir=cache_dir,
+        options=options,
+        progress_bar=options.progress_bar,
+        trust=trust,
+    )
     if out is None:
         out = Path(ckpt).expanduser().resolve().parent.parent / "evaluation"
     return evaluate_session(session, out, options)
 
 
 def evaluate_after_fit(trainer: Any, datamodule: Any, args: Mapping[str, Any]) -> dict[str, Any] | None:
-    """``evaluate_after_fit: true`` in a fit config: score the test split with the best (else last) checkpoint,
-    on the data module's own index (so drawn experts and splits are the run's), into ``<root_dir>/evaluation``."""
+    """``evaluate_after_fit: true`` in a fit config: score the test split with the best (else last)
+    checkpoint, on the data module's own index (so drawn experts and splits are the run's), into
+    ``<root_dir>/evaluation``."""
     args = dict(args)
     ckpt = None
     cb = getattr(trainer, "checkpoint_callback", None)
@@ -88,8 +98,11 @@ def evaluate_after_fit(trainer: Any, datamodule: Any, args: Mapping[str, Any]) -
             ckpt = cand
             break
     if ckpt is None:
-        warnings.warn("evaluate_after_fit: no checkpoint was saved (add a ModelCheckpoint callback); skipped",
-                      RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            "evaluate_after_fit: no checkpoint was saved (add a ModelCheckpoint callback); skipped",
+            RuntimeWarning,
+            stacklevel=2,
+        )
         return None
     out = args.pop("out", None) or Path(trainer.default_root_dir) / "evaluation"
     device = args.pop("device", "cpu")
@@ -105,9 +118,10 @@ def evaluate_after_fit(trainer: Any, datamodule: Any, args: Mapping[str, Any]) -
     return result
 
 
-def evaluate_index(embedder: Embedder, index: DemoIndex, out: str | Path,
-                   options: EvalOptions | None = None) -> dict[str, Any]:
-    """Evaluate ``embedder`` on ``index`` (a :class:`foldlab.data.DemoIndex`) and write the outputs to ``out``."""
+def evaluate_index(
+    embedder: Embedder, index: DemoIndex, out: str | Path, options: EvalOptions | None = None
+) -> dict[str, Any]:
+    """Evaluate ``embedder`` on ``index`` (a :class:`foldlab.data.DemoIndex`); the outputs go to ``out``."""
     options = options or EvalOptions()
     _test_demos(index, options)  # an empty or unknown split fails before the experts are embedded
     session = session_for(embedder, index, options, progress_bar_enabled=options.progress_bar)
@@ -119,8 +133,10 @@ def _test_demos(index: DemoIndex, options: EvalOptions) -> list[Demo]:
         raise EvaluationError(f"unknown split {options.split!r}; the dataset has {', '.join(index.splits)}")
     demos = index.split(options.split)
     if not demos:
-        raise EvaluationError(f"{index.root}: the {options.split} split is empty; nothing to evaluate "
-                              "(write splits.json or change the split fractions)")
+        raise EvaluationError(
+            f"{index.root}: the {options.split} split is empty; nothing to evaluate "
+            "(write splits.json or change the split fractions)"
+        )
     return demos[: options.limit] if options.limit is not None else demos
 
 
@@ -147,8 +163,10 @@ def _score(session: Session, demos: Sequence[Demo], bl: Mapping[str, Any], optio
         scored.frames += demo.num_frames
         pred = np.asarray(details.progress, dtype=np.float64)
         if pred.shape != (demo.num_frames,):
-            raise EvaluationError(f"the progress estimator returned shape {pred.shape} for demo {demo.id} "
-                                  f"of {demo.num_frames} frames")
+            raise EvaluationError(
+                f"the progress estimator returned shape {pred.shape} for demo {demo.id} "
+                f"of {demo.num_frames} frames"
+            )
         scored.embeddings[demo.id] = emb
         scored.predictions[demo.id] = pred
         scored.bands[demo.id] = (details.lower, details.upper)
@@ -161,7 +179,9 @@ def _score(session: Session, demos: Sequence[Demo], bl: Mapping[str, Any], optio
             "fps": demo.fps,
             "labelled": true is not None,
             "method": M.progress_metrics(pred, true),
-            "baselines": {name: M.progress_metrics(f(demo.num_frames, demo.id), true) for name, f in bl.items()},
+            "baselines": {
+                name: M.progress_metrics(f(demo.num_frames, demo.id), true) for name, f in bl.items()
+            },
             "band": band_coverage(true, details.lower, details.upper),
         }
         rec["pass"] = verdict(scenario, rec["method"], rec["baselines"]["time"]).passed
@@ -172,11 +192,15 @@ def _score(session: Session, demos: Sequence[Demo], bl: Mapping[str, Any], optio
 def _label_notes(per_demo: Sequence[Mapping[str, Any]], split: str) -> tuple[int, list[str]]:
     labelled = sum(r["labelled"] for r in per_demo)
     if labelled == 0:
-        return 0, [f"no progress.csv in the {split} split: {', '.join(GT_METRICS)}, probe_r2 and the "
-                   "verdicts that need them are switched off; voc is reported"]
+        return 0, [
+            f"no progress.csv in the {split} split: {', '.join(GT_METRICS)}, probe_r2 and the "
+            "verdicts that need them are switched off; voc is reported"
+        ]
     if labelled < len(per_demo):
-        return labelled, [f"{len(per_demo) - labelled} of {len(per_demo)} demos have no progress.csv; their "
-                          "ground-truth metrics are left out of the summaries"]
+        return labelled, [
+            f"{len(per_demo) - labelled} of {len(per_demo)} demos have no progress.csv; their "
+            "ground-truth metrics are left out of the summaries"
+        ]
     return labelled, []
 
 
@@ -187,6 +211,8 @@ def evaluate_session(session: Session, out: str | Path, options: EvalOptions | N
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     index = session.index
+    if index is None:
+        raise EvaluationError("an exported bundle has no dataset to evaluate on; evaluate its checkpoint")
     demos = _test_demos(index, options)
     notes: list[str] = []
     bl = _baselines.make_baselines([d.progress for d in index.split("train") if d.progress is not None])
@@ -198,21 +224,37 @@ def evaluate_session(session: Session, out: str | Path, options: EvalOptions | N
     rows = _rows(scored.per_demo, list(bl))
     embedding = embedding_metrics(session.embedder, index, demos, scored.embeddings, options, notes)
     first = demos[0]
-    cost = cost_figures(session, first, scored.embeddings[first.id], options.cost_frames, scored.seconds,
-                        scored.frames)
+    cost = cost_figures(
+        session, first, scored.embeddings[first.id], options.cost_frames, scored.seconds, scored.frames
+    )
     if options.plots:
         shown = demos[: options.max_plots]
-        plots = {d.id: str(plot_demo(out / f"progress_{safe_name(d.id)}.png", d, scored.predictions[d.id],
-                                     n_points=options.plot_points, band=scored.bands[d.id]))
-                 for d in progress_bar(shown, "plots", len(shown), options.progress_bar)}
+        plots = {
+            d.id: str(
+                plot_demo(
+                    out / f"progress_{safe_name(d.id)}.png",
+                    d,
+                    scored.predictions[d.id],
+                    n_points=options.plot_points,
+                    band=scored.bands[d.id],
+                )
+            )
+            for d in progress_bar(shown, "plots", len(shown), options.progress_bar)
+        }
         for rec in scored.per_demo:
             rec["plot"] = plots.get(rec["id"])
     result = {
         "foldlab_evaluation": 1,
         "created": _dt.datetime.now().isoformat(timespec="seconds"),
         "checkpoint": session.embedder.info.to_dict(),
-        "dataset": {"root": str(index.root), "cameras": list(index.cameras), "split": options.split,
-                    "demos": len(demos), "experts": list(index.experts), "labelled_demos": labelled},
+        "dataset": {
+            "root": str(index.root),
+            "cameras": list(index.cameras),
+            "split": options.split,
+            "demos": len(demos),
+            "experts": list(index.experts),
+            "labelled_demos": labelled,
+        },
         "options": options.record(),
         "baselines": list(bl),
         "rows": rows,

@@ -77,7 +77,7 @@ def _constant(x: np.ndarray) -> bool:
 
 
 def spearman(pred: np.ndarray, true: np.ndarray) -> float:
-    """Spearman rank correlation of ``pred`` and ``true`` (average ranks for ties); nan if either is constant."""
+    """Spearman rank correlation of ``pred`` and ``true`` (average ranks for ties); nan if one is constant."""
     p, t = _pair(pred, true)
     if _constant(p) or _constant(t):
         return math.nan
@@ -144,7 +144,7 @@ def drop_from_peak(pred: np.ndarray, fraction: float = 0.05) -> float:
 
 
 def progress_metrics(pred: np.ndarray, true: np.ndarray | None) -> dict[str, float]:
-    """Every per-demo progress metric: ``voc`` and ``drop_from_peak`` always, the rest when ``true`` is given."""
+    """Every per-demo progress metric: ``voc`` and ``drop_from_peak`` always, the rest given ``true``."""
     out = {"voc": voc(pred), "drop_from_peak": drop_from_peak(pred)}
     if true is not None:
         out.update(
@@ -171,7 +171,8 @@ def nearest_neighbours(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def align_kendall(a: np.ndarray, b: np.ndarray) -> float:
     """TCC's alignment Kendall's tau for one ordered pair: each frame of ``a`` is mapped to its nearest
-    neighbour in ``b``; the tau-b of those indices against ``a``'s frame order (nan if all map to one frame)."""
+    neighbour in ``b``; the tau-b of those indices against ``a``'s frame order (nan if all map to one
+    frame)."""
     nn = nearest_neighbours(a, b)
     return kendall(np.arange(nn.size, dtype=np.float64), nn.astype(np.float64))
 
@@ -199,7 +200,7 @@ def _over_pairs(fn, embeddings: Sequence[np.ndarray], max_pairs: int | None, see
 def align_kendall_pairs(
     embeddings: Sequence[np.ndarray], max_pairs: int | None = 200, seed: int = 0
 ) -> float:
-    """Mean ``align_kendall`` over ordered pairs of demos (a seeded sample of ``max_pairs`` when there are more)."""
+    """Mean ``align_kendall`` over ordered pairs of demos (a seeded sample of ``max_pairs`` when more)."""
     return _over_pairs(align_kendall, embeddings, max_pairs, seed)
 
 
@@ -255,8 +256,14 @@ def summarize(values: Sequence[float], higher_is_better: bool = True) -> dict[st
     v = np.asarray(list(values), dtype=np.float64)
     v = v[np.isfinite(v)]
     if v.size == 0:
-        return {"mean": math.nan, "median": math.nan, "p10": math.nan, "p90": math.nan, "worst": math.nan,
-                "n": 0}
+        return {
+            "mean": math.nan,
+            "median": math.nan,
+            "p10": math.nan,
+            "p90": math.nan,
+            "worst": math.nan,
+            "n": 0,
+        }
     p10, p90 = (float(x) for x in np.percentile(v, [10, 90]))
     return {
         "mean": float(v.mean()),

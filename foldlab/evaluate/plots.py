@@ -32,7 +32,9 @@ __all__ = [
 TIME_CMAP_COLOURS = ("magenta", "red", "yellow", "green", "blue")
 
 
-def choose_points(curve: np.ndarray, n: int = 5, mode: str = "changes", min_gap: int | None = None) -> list[int]:
+def choose_points(
+    curve: np.ndarray, n: int = 5, mode: str = "changes", min_gap: int | None = None
+) -> list[int]:
     """Frame indices to show beside a curve.
 
     ``mode="changes"``: the frames where the (lightly smoothed) curve changes the most, at least ``min_gap``
@@ -77,7 +79,12 @@ def save_figure(fig, path: str | Path) -> Path:
 
 
 def _add_thumbnails(
-    ax, points: Sequence[int], anchors: np.ndarray, frames: np.ndarray, boxes, boxcoords: str = "offset points"
+    ax,
+    points: Sequence[int],
+    anchors: np.ndarray,
+    frames: np.ndarray,
+    boxes,
+    boxcoords: str = "offset points",
 ) -> None:
     from matplotlib.offsetbox import AnnotationBbox, OffsetImage
 
@@ -229,8 +236,14 @@ def plot_projection(
     return save_figure(fig, path)
 
 
-def plot_demo(path: str | Path, demo: Demo, pred: np.ndarray, *, n_points: int = 5,
-              band: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
+def plot_demo(
+    path: str | Path,
+    demo: Demo,
+    pred: np.ndarray,
+    *,
+    n_points: int = 5,
+    band: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Path:
     """``plot_progress`` of one dataset demo: its first camera's frames at the biggest changes (only those
     are decoded), its true progress when labelled, the ``time`` baseline and the confidence ``band``."""
     from foldlab.data import read_frames

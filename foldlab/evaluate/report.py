@@ -48,7 +48,9 @@ def write_outputs(result: Mapping[str, Any], out: Path, predictions: Mapping[str
     write_report(result, out / "report.md")
 
 
-def write_per_demo_csv(path: Path, per_demo: Sequence[Mapping[str, Any]], baseline_names: Sequence[str]) -> None:
+def write_per_demo_csv(
+    path: Path, per_demo: Sequence[Mapping[str, Any]], baseline_names: Sequence[str]
+) -> None:
     """One row per demo: the method's every progress metric, each baseline's ``BASELINE_COLUMNS``."""
     cols = ["id", "scenario", "frames", "pass"]
     cols += [f"method_{k}" for k in PROGRESS_METRICS]
@@ -72,8 +74,10 @@ def _cell(row: Mapping[str, Any], who: str, metric: str) -> str:
 def _header(result: Mapping[str, Any]) -> list[str]:
     ck, ds, op = result["checkpoint"], result["dataset"], result["options"]
     if ck.get("checkpoint"):
-        source = (f"- checkpoint: `{ck['checkpoint']}` (global step {ck.get('global_step')}, sha256 "
-                  f"{str(ck.get('sha256'))[:12]}, {ck.get('weights_checked')} tensors checked against the file)")
+        source = (
+            f"- checkpoint: `{ck['checkpoint']}` (global step {ck.get('global_step')}, sha256 "
+            f"{str(ck.get('sha256'))[:12]}, {ck.get('weights_checked')} tensors checked against the file)"
+        )
     else:
         source = "- model: in memory (no checkpoint file)"
     return [
@@ -95,7 +99,9 @@ def _scenario_table(rows: Mapping[str, Mapping[str, Any]]) -> list[str]:
         "Mean over the scenario's demos; each metric shows foldlab / the `time` baseline. "
         "Verdicts follow EVALUATION.md (rule below the table); `pass` counts demos passing on their own.",
         "",
-        "| scenario | n | " + " | ".join(metric_label(m) for m in PROGRESS_METRICS) + " | verdict | demos pass |",
+        "| scenario | n | "
+        + " | ".join(metric_label(m) for m in PROGRESS_METRICS)
+        + " | verdict | demos pass |",
         "|---|---|" + "---|" * len(PROGRESS_METRICS) + "---|---|",
     ]
     for name, row in rows.items():
@@ -116,25 +122,37 @@ def _scenario_table(rows: Mapping[str, Mapping[str, Any]]) -> list[str]:
 
 
 def _baseline_table(rows: Mapping[str, Mapping[str, Any]], names: Sequence[str]) -> list[str]:
-    lines = ["## Every baseline", "", "spearman / mae (mean over demos); the 10th percentile of foldlab's "
-             "spearman shows the bad demos.", "",
-             "| scenario | foldlab | foldlab p10 spearman | " + " | ".join(names) + " |",
-             "|---|---|---|" + "---|" * len(names)]
+    lines = [
+        "## Every baseline",
+        "",
+        "spearman / mae (mean over demos); the 10th percentile of foldlab's spearman shows the bad demos.",
+        "",
+        "| scenario | foldlab | foldlab p10 spearman | " + " | ".join(names) + " |",
+        "|---|---|---|" + "---|" * len(names),
+    ]
     for name, row in rows.items():
         p10 = row["method"].get("spearman", {}).get("worst")
         cells = [f"{_cell(row, b, 'spearman')} / {_cell(row, b, 'mae')}" for b in names]
-        lines.append(f"| {name} | {_cell(row, 'method', 'spearman')} / {_cell(row, 'method', 'mae')} | "
-                     f"{fmt(p10)} | " + " | ".join(cells) + " |")
+        lines.append(
+            f"| {name} | {_cell(row, 'method', 'spearman')} / {_cell(row, 'method', 'mae')} | "
+            f"{fmt(p10)} | " + " | ".join(cells) + " |"
+        )
     return lines
 
 
 def _band_table(band: Mapping[str, Any]) -> list[str]:
     if not band:
         return []
-    lines = ["## Confidence band", "", f"The fused progress +- {band.get('z', '-')} scaled MADs of the candidates "
-             f"the fusion kept (nominal level {fmt(band.get('level'), 2)}); coverage is the fraction of labelled "
-             "test frames whose true progress lies inside the band.", "",
-             "| scenario | coverage | mean width |", "|---|---|---|"]
+    lines = [
+        "## Confidence band",
+        "",
+        f"The fused progress +- {band.get('z', '-')} scaled MADs of the candidates "
+        f"the fusion kept (nominal level {fmt(band.get('level'), 2)}); coverage is the fraction of labelled "
+        "test frames whose true progress lies inside the band.",
+        "",
+        "| scenario | coverage | mean width |",
+        "|---|---|---|",
+    ]
     for name, cell in (band.get("rows") or {}).items():
         lines.append(f"| {name} | {fmt(cell.get('coverage'))} | {fmt(cell.get('width'))} |")
     return lines
@@ -144,19 +162,28 @@ def _cost_table(cost: Mapping[str, Any]) -> list[str]:
     if not cost:
         return []
     sm = cost["stream_ms_per_frame"]
-    lines = ["## Cost", "", f"Measured on {cost['hardware_string']}, {cost['frames_timed']} frames of one "
-             f"demo, {cost['cameras']} cameras, {cost['experts']} experts.", "",
-             "| figure | value |", "|---|---|",
-             f"| embed, ms per image (one camera) | {fmt(cost['embed_ms_per_image'], 2)} |",
-             f"| embed, ms per frame (all cameras) | {fmt(cost['embed_ms_per_frame'], 2)} |"]
+    lines = [
+        "## Cost",
+        "",
+        f"Measured on {cost['hardware_string']}, {cost['frames_timed']} frames of one "
+        f"demo, {cost['cameras']} cameras, {cost['experts']} experts.",
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| embed, ms per image (one camera) | {fmt(cost['embed_ms_per_image'], 2)} |",
+        f"| embed, ms per frame (all cameras) | {fmt(cost['embed_ms_per_frame'], 2)} |",
+    ]
     if "align_ms_per_frame" in cost:
-        lines.append(f"| align against all experts, ms per frame (median) | "
-                     f"{fmt(cost['align_ms_per_frame']['median'], 3)} |")
+        lines.append(
+            f"| align against all experts, ms per frame (median) | "
+            f"{fmt(cost['align_ms_per_frame']['median'], 3)} |"
+        )
         lines.append(f"| fuse, ms per frame (median) | {fmt(cost['fuse_ms_per_frame']['median'], 3)} |")
     memory = cost["peak_memory"]
     gpu = f", {fmt(memory['gpu_mb'], 0)} GPU" if "gpu_mb" in memory else ""
     lines += [
-        f"| align + fuse (streaming), ms per frame, median / p95 | {fmt(sm['median'], 3)} / {fmt(sm['p95'], 3)} |",
+        f"| align + fuse (streaming), ms per frame, median / p95 | {fmt(sm['median'], 3)} / "
+        f"{fmt(sm['p95'], 3)} |",
         f"| align + fuse (offline), ms per frame | {fmt(cost['offline_score_ms_per_frame'], 3)} |",
         f"| end to end, frames per second | {fmt(cost['fps_end_to_end'], 1)} |",
         f"| peak memory, MiB | {fmt(memory.get('rss_mb'), 0)} RSS{gpu} |",
@@ -175,8 +202,8 @@ def write_report(result: Mapping[str, Any], path: str | Path) -> Path:
         _scenario_table(rows),
         _baseline_table(rows, result["baselines"]),
         _band_table(result.get("band") or {}),
-        ["## Embedding", "", "| metric | value |", "|---|---|"] + [f"| {k} | {fmt(emb.get(k))} |"
-                                                                   for k in EMBEDDING_METRICS],
+        ["## Embedding", "", "| metric | value |", "|---|---|"]
+        + [f"| {k} | {fmt(emb.get(k))} |" for k in EMBEDDING_METRICS],
         _cost_table(result.get("cost", {})),
     ]
     if result.get("notes"):

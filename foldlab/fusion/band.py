@@ -42,7 +42,9 @@ def band_z(level: float) -> float:
     return NormalDist().inv_cdf((1.0 + level) / 2.0)
 
 
-def candidate_band(progress: np.ndarray, kept: np.ndarray, fused: np.ndarray, level: float = BAND_LEVEL) -> Band:
+def candidate_band(
+    progress: np.ndarray, kept: np.ndarray, fused: np.ndarray, level: float = BAND_LEVEL
+) -> Band:
     """The band around ``fused`` (T,) from the candidates' ``progress`` (C, T) where ``kept`` (C, T).
 
     A frame with no kept candidate gets a NaN band, as its fused progress is NaN."""

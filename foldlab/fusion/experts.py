@@ -161,7 +161,8 @@ class MeanFusion(ExpertFusion):
 
 @FUSIONS.register(name="median")
 class MedianFusion(ExpertFusion):
-    """The median of the candidates' progress; costs are ignored. ``weights``: 1 / (valid candidates), for reporting."""
+    """The median of the candidates' progress; costs are ignored. ``weights``: 1 / (valid candidates), for
+    reporting."""
 
     def fuse(self, progress: np.ndarray, cost: np.ndarray) -> Fused:
         p, _, valid = check_inputs(progress, cost)

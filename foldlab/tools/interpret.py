@@ -58,13 +58,19 @@ def project(embeddings: np.ndarray, method: str = "umap", seed: int = 0, n_neigh
     if method not in ("umap", "pca"):
         raise FoldlabError(f"unknown projection {method!r}; accepted: 'umap', 'pca'")
     if method == "umap" and T > 5:
-        import umap
-
-        with warnings.catch_warnings():
-            # umap warns that a seed disables its parallelism and about a future layout change; both are known.
-            warnings.simplefilter("ignore")
-            reducer = umap.UMAP(n_components=2, n_neighbors=min(n_neighbors, T - 1), random_state=seed)
-            return np.asarray(reducer.fit_transform(x), dtype=np.float64)
+        try:
+            import umap
+        except ImportError:  # an optional extra: foldlab[interpret]
+            warnings.warn(
+                "umap-learn is not installed (pip install 'foldlab[interpret]'): projecting with PCA",
+                stacklevel=2,
+            )
+        else:
+            with warnings.catch_warnings():
+                # umap warns that a seed disables its parallelism and of a future layout change; both known.
+                warnings.simplefilter("ignore")
+                reducer = umap.UMAP(n_components=2, n_neighbors=min(n_neighbors, T - 1), random_state=seed)
+                return np.asarray(reducer.fit_transform(x), dtype=np.float64)
     from sklearn.decomposition import PCA
 
     if T < 2:
@@ -116,11 +122,17 @@ def interpret_embeddings(
     times = np.arange(x.shape[0]) / fps if fps else None
     files = {
         "projection": plot_projection(
-            out / f"{name}_projection.png", xy, colour_by=times, frames=frames,
+            out / f"{name}_projection.png",
+            xy,
+            colour_by=times,
+            frames=frames,
             title=f"{name}: {method.upper()} of the embedding, coloured by time",
         ),
         "clusters": plot_projection(
-            out / f"{name}_clusters.png", xy, labels=labels, frames=frames,
+            out / f"{name}_clusters.png",
+            xy,
+            labels=labels,
+            frames=frames,
             title=f"{name}: Ward clustering with temporal connectivity ({n_clusters} clusters)",
         ),
     }
@@ -130,8 +142,12 @@ def interpret_embeddings(
         "method": method,
         "n_clusters": n_clusters,
         "segments": [
-            {"cluster": c, "first_frame": a, "last_frame": b,
-             **({"start_s": a / fps, "end_s": (b + 1) / fps} if fps else {})}
+            {
+                "cluster": c,
+                "first_frame": a,
+                "last_frame": b,
+                **({"start_s": a / fps, "end_s": (b + 1) / fps} if fps else {}),
+            }
             for c, a, b in segments
         ],
     }

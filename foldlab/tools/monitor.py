@@ -14,7 +14,7 @@ import csv
 import math
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,80 +22,13 @@ from typing import Any
 import numpy as np
 
 from foldlab.errors import FoldlabError
+from foldlab.progress import ProgressStream
 from foldlab.session import Session
+from foldlab.tools.sources import STALLED_STATUS, CameraSet, FrameSource, Source, SourceStalled, open_source
 
 __all__ = ["FrameSource", "MonitorSummary", "monitor", "open_source"]
 
-class FrameSource:
-    """Frames of a video file, a frame folder or a camera (by index), as (H, W, 3) uint8 RGB."""
-
-    def __init__(self, spec: str | int | Path) -> None:
-        import cv2
-
-        self.spec = str(spec)
-        self.live = isinstance(spec, int) or (isinstance(spec, str) and spec.isdigit())
-        self.fps: float | None = None
-        self._cap = None
-        self._iter: Iterator[np.ndarray] | None = None
-        self._peeked: np.ndarray | None = None
-        if self.live:
-            cap = cv2.VideoCapture(int(spec))
-            if not cap.isOpened():
-                cap.release()
-                raise FoldlabError(f"camera {spec}: cannot be opened (no such device, or it is busy)")
-            self._cap = cap
-            fps = cap.get(cv2.CAP_PROP_FPS)
-            self.fps = float(fps) if math.isfinite(fps) and 0 < fps <= 1000 else None
-            self.name = f"camera{spec}"
-            return
-        path = Path(spec).expanduser()
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: no such video file or frame folder (or give a camera index: 0, 1, ...)")
-        from foldlab.data import iter_frames
-
-        self.name = path.stem
-        if path.is_file():
-            cap = cv2.VideoCapture(str(path))
-            ok = cap.isOpened() and cap.grab()
-            fps = cap.get(cv2.CAP_PROP_FPS) if ok else math.nan
-            cap.release()
-            if not ok:
-                raise FoldlabError(f"{path}: cannot read a frame (unreadable, empty or not a video OpenCV decodes)")
-            self.fps = float(fps) if math.isfinite(fps) and 0 < fps <= 1000 else None
-        self._iter = iter_frames(path)
-
-    def peek(self) -> np.ndarray | None:
-        """The next frame, without consuming it (the following ``read`` returns it again)."""
-        if self._peeked is None:
-            self._peeked = self._read()
-        return self._peeked
-
-    def read(self) -> np.ndarray | None:
-        """The next frame, or None at the end of the stream."""
-        if self._peeked is not None:
-            frame, self._peeked = self._peeked, None
-            return frame
-        return self._read()
-
-    def _read(self) -> np.ndarray | None:
-        import cv2
-
-        if self._cap is not None:
-            ok, frame = self._cap.read()
-            return cv2.cvtColor(frame, cv2.COLOR_BGR2RGB) if ok else None
-        assert self._iter is not None
-        return next(self._iter, None)
-
-    def close(self) -> None:
-        if self._cap is not None:
-            self._cap.release()
-        if self._iter is not None and hasattr(self._iter, "close"):
-            self._iter.close()
-
-
-def open_source(spec: str | int | Path) -> FrameSource:
-    """A :class:`FrameSource` for a video file, frame folder or camera index."""
-    return FrameSource(spec)
+STAGES = ("read", "embed", "align", "fuse", "total")  # the per-frame latencies, in the CSV's column order
 
 
 @dataclass
@@ -103,11 +36,25 @@ class MonitorSummary:
     """Per-frame progress and latencies of a monitoring run, and their summary."""
 
     progress: list[float] = field(default_factory=list)
+    #: each frame's confidence band (foldlab.fusion.band), beside its progress
+    lower: list[float] = field(default_factory=list)
+    upper: list[float] = field(default_factory=list)
     latency_ms: dict[str, list[float]] = field(default_factory=dict)
     fps_source: float | None = None
     late_frames: int = 0
     wall_s: float = 0.0
     target_fps: float = 10.0
+    #: corrupt frames per camera (each replaced by that camera's previous frame, see foldlab.tools.sources)
+    corrupt_frames: dict[str, int] = field(default_factory=dict)
+    #: frames of every camera skipped (a corrupt first frame had no earlier frame to repeat)
+    skipped_frames: int = 0
+    #: why the stream was given up on before its end (which camera stalled); None when it ran to its end
+    stopped: str | None = None
+
+    @property
+    def status(self) -> int:
+        """The exit status ``foldlab monitor`` ends with: 0, or ``STALLED_STATUS`` when a camera stalled."""
+        return STALLED_STATUS if self.stopped else 0
 
     @property
     def frames(self) -> int:
@@ -140,26 +87,42 @@ class MonitorSummary:
             "late_frames": self.late_frames,
             "wall_s": self.wall_s,
             "final_progress": self.progress[-1] if self.progress else None,
+            "final_band": [self.lower[-1], self.upper[-1]] if self.lower else None,
+            "corrupt_frames": dict(self.corrupt_frames),
+            "skipped_frames": self.skipped_frames,
+            "stopped": self.stopped,
         }
 
     def report(self) -> str:
         """The end-of-run summary, as printed by ``foldlab monitor``."""
         lines = [f"{self.frames} frames in {self.wall_s:.2f} s"]
         for stage, s in self.stats().items():
-            lines.append(f"  {stage:<10} median {s['median']:7.2f} ms   p95 {s['p95']:7.2f} ms   mean {s['mean']:7.2f} ms")
+            lines.append(
+                f"  {stage:<10} median {s['median']:7.2f} ms   p95 {s['p95']:7.2f} ms   "
+                f"mean {s['mean']:7.2f} ms"
+            )
         verdict = "keeps up" if self.keeps_up() else "does NOT keep up"
         lines.append(
-            f"  {self.processing_fps():.1f} frames/s sustained; {verdict} with a {self.target_fps:g} fps stream "
+            f"  {self.processing_fps():.1f} frames/s sustained; {verdict} with a {self.target_fps:g} fps "
+            f"stream "
             f"(p95 total <= {1000.0 / self.target_fps:.0f} ms)"
         )
         if self.late_frames:
             lines.append(f"  {self.late_frames} frames finished after the next one was due")
+        if self.corrupt_frames or self.skipped_frames:
+            each = ", ".join(f"{cam} {n}" for cam, n in self.corrupt_frames.items())
+            lines.append(
+                f"  corrupt frames: {each or 'none'} (replaced by the camera's previous frame); "
+                f"{self.skipped_frames} frame(s) skipped"
+            )
+        if self.stopped:
+            lines.append(f"  STOPPED EARLY: {self.stopped}")
         return "\n".join(lines)
 
 
 def monitor(
     session: Session,
-    sources: Sequence[str | int | Path],
+    sources: Sequence[str | int | Path | Source],
     *,
     realtime: bool = False,
     max_frames: int | None = None,
@@ -170,94 +133,175 @@ def monitor(
     csv_out: str | Path | None = None,
     plot_out: str | Path | None = None,
     warmup: bool = True,
+    frame_timeout: float | None = 5.0,
+    frame_retries: int = 3,
 ) -> MonitorSummary:
     """Stream ``sources`` (one per camera, in the session's camera order) through ``session``
     (:func:`foldlab.session.open_session`), printing one line per ``every`` frames through ``echo``.
 
     ``warmup`` embeds and aligns the first frame once before the stream starts (not counted), so that
     one-off costs (first inference, numba compilation) do not show as the first frame's latency.
+
+    A camera whose next frame does not come within ``frame_timeout`` s is reported on stderr and waited
+    for ``frame_retries`` more times; then the run ends, the summary's ``stopped`` says which camera and its
+    ``status`` is ``STALLED_STATUS``. A corrupt frame is reported and replaced by that camera's previous
+    frame (:class:`foldlab.tools.sources.CameraSet`). ``frame_timeout=None`` waits for ever, without threads.
     """
     opened = [open_source(s) for s in sources]
+    names = list(session.cameras) if len(session.cameras) == len(opened) else None
+    cameras = CameraSet(opened, names, timeout=frame_timeout, retries=frame_retries)
     try:
-        return _run(session, opened, realtime, max_frames, target_fps, fps, echo, every, csv_out, plot_out, warmup)
+        return _run(
+            session, cameras, realtime, max_frames, target_fps, fps, echo, every, csv_out, plot_out, warmup
+        )
     finally:
-        for s in opened:
-            s.close()
+        cameras.close()
 
 
-def _run(session, opened, realtime, max_frames, target_fps, fps, echo, every, csv_out, plot_out,
-         warmup) -> MonitorSummary:
-    from foldlab.evaluate.cost import split_stream_time
-
-    rate = fps or next((s.fps for s in opened if s.fps), None)
+def _run(
+    session: Session,
+    cameras: CameraSet,
+    realtime: bool,
+    max_frames: int | None,
+    target_fps: float,
+    fps: float | None,
+    echo: Callable[[str], None] | None,
+    every: int,
+    csv_out: str | Path | None,
+    plot_out: str | Path | None,
+    warmup: bool,
+) -> MonitorSummary:
+    rate = fps or next((s.fps for s in cameras.sources if s.fps), None)
     if realtime and rate is None:
-        raise FoldlabError("--realtime needs the source's frame rate; the file does not state one: pass --fps")
-    summary = MonitorSummary(fps_source=rate, target_fps=target_fps,
-                             latency_ms={k: [] for k in ("read", "embed", "align", "fuse", "total")})
-    embedder = session.embedder
+        raise FoldlabError(
+            "--realtime needs the source's frame rate; the file does not state one: pass --fps"
+        )
+    summary = MonitorSummary(fps_source=rate, target_fps=target_fps, latency_ms={k: [] for k in STAGES})
     if warmup:
         # The first inference allocates, and the online aligner's numba kernels compile on first use: pay
         # both before the stream starts, as a monitor that has been running would have.
-        first = [s.peek() for s in opened]
-        if all(f is not None for f in first):
-            session.stream().update(embedder.embed_images(np.stack(_same_size(first))))
+        first = cameras.peek()
+        if first is not None:
+            session.stream().update(session.embedder.embed_images(np.stack(_same_size(first))))
     stream = session.stream()
-    writer = None
-    csv_file = None
-    if csv_out is not None:
-        Path(csv_out).parent.mkdir(parents=True, exist_ok=True)
-        csv_file = open(csv_out, "w", newline="")  # noqa: SIM115 - closed below
-        writer = csv.writer(csv_file)
-        writer.writerow(["frame", "progress", "read_ms", "embed_ms", "align_ms", "fuse_ms", "total_ms"])
     start = time.perf_counter()
     t = 0
-    try:
+    with _FrameLog(csv_out) as log:
         while max_frames is None or t < max_frames:
             if realtime:
-                due = start + t / rate
-                delay = due - time.perf_counter()
-                if delay > 0:
-                    time.sleep(delay)
-            t0 = time.perf_counter()
-            views = [s.read() for s in opened]
-            if any(v is None for v in views):
+                time.sleep(max(0.0, start + t / rate - time.perf_counter()))
+            frame = _one_frame(session, cameras, stream)
+            if frame is None:  # a stream ended, or a camera stalled (cameras.stopped)
                 break
-            t1 = time.perf_counter()
-            emb = embedder.embed_images(np.stack(_same_size(views)))
-            t2 = time.perf_counter()
-            p = float(stream.update(emb))
-            t3 = time.perf_counter()
-            ms = {"read": 1000 * (t1 - t0), "embed": 1000 * (t2 - t1), "total": 1000 * (t3 - t0)}
-            split = split_stream_time(stream, t3 - t2)  # timed after the frame: not part of its latency
-            if split is not None:
-                ms["align"], ms["fuse"] = 1000 * split[0], 1000 * split[1]
-            else:
-                ms["align+fuse"] = 1000 * (t3 - t2)
+            p, ms, done = frame
+            lower, upper = _band(stream)
+            summary.progress.append(p)
+            summary.lower.append(lower)
+            summary.upper.append(upper)
             for k, v in ms.items():
                 summary.latency_ms.setdefault(k, []).append(v)
-            summary.progress.append(p)
-            if realtime and rate and t3 > start + (t + 1) / rate:
+            if realtime and rate and done > start + (t + 1) / rate:
                 summary.late_frames += 1
-            if writer is not None:
-                writer.writerow([t, f"{p:.6f}"] + [f"{ms.get(k, math.nan):.3f}"
-                                                   for k in ("read", "embed", "align", "fuse", "total")])
+            log.write(t, p, lower, upper, ms)
             if echo is not None and t % max(1, every) == 0:
-                parts = "  ".join(f"{k} {v:6.2f} ms" for k, v in ms.items() if k != "total")
-                stamp = f"{t / rate:7.2f} s" if rate else f"{t:6d}"
-                echo(f"frame {t:5d} {stamp}  progress {p:6.3f}  |  {parts}  |  total {ms['total']:6.2f} ms")
+                echo(_line(t, rate, p, lower, upper, ms))
             t += 1
-    finally:
-        if csv_file is not None:
-            csv_file.close()
     summary.wall_s = time.perf_counter() - start
+    _finish(summary, cameras, plot_out, rate)
+    return summary
+
+
+def _one_frame(
+    session: Session, cameras: CameraSet, stream: ProgressStream
+) -> tuple[float, dict[str, float], float] | None:
+    """Read, embed and score one frame of every camera: (progress, ms per stage, when it was done)."""
+    from foldlab.evaluate.cost import split_stream_time
+
+    t0 = time.perf_counter()
+    views = cameras.read()
+    if views is None:
+        return None
+    t1 = time.perf_counter()
+    emb = session.embedder.embed_images(np.stack(_same_size(views)))
+    t2 = time.perf_counter()
+    p = float(stream.update(emb))
+    t3 = time.perf_counter()
+    ms = {"read": 1000 * (t1 - t0), "embed": 1000 * (t2 - t1), "total": 1000 * (t3 - t0)}
+    split = split_stream_time(stream, t3 - t2)  # timed after the frame: not part of its latency
+    if split is not None:
+        ms["align"], ms["fuse"] = 1000 * split[0], 1000 * split[1]
+    else:
+        ms["align+fuse"] = 1000 * (t3 - t2)
+    return p, ms, t3
+
+
+def _line(t: int, rate: float | None, p: float, lower: float, upper: float, ms: dict[str, float]) -> str:
+    parts = "  ".join(f"{k} {v:6.2f} ms" for k, v in ms.items() if k != "total")
+    stamp = f"{t / rate:7.2f} s" if rate else f"{t:6d}"
+    return (
+        f"frame {t:5d} {stamp}  progress {p:6.3f} [{lower:5.3f}, {upper:5.3f}]  |  {parts}  |  "
+        f"total {ms['total']:6.2f} ms"
+    )
+
+
+class _FrameLog:
+    """The per-frame CSV (frame, progress, band, latencies), when asked for; closed however the run ends."""
+
+    def __init__(self, path: str | Path | None) -> None:
+        self.path = Path(path) if path is not None else None
+        self._file: Any = None
+        self._writer: Any = None
+
+    def __enter__(self) -> _FrameLog:
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, "w", newline="")  # noqa: SIM115 - closed in __exit__
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(
+                ["frame", "progress", "band_lower", "band_upper"] + [f"{k}_ms" for k in STAGES]
+            )
+        return self
+
+    def write(self, t: int, p: float, lower: float, upper: float, ms: dict[str, float]) -> None:
+        if self._writer is not None:
+            self._writer.writerow(
+                [t, f"{p:.6f}", f"{lower:.6f}", f"{upper:.6f}"]
+                + [f"{ms.get(k, math.nan):.3f}" for k in STAGES]
+            )
+
+    def __exit__(self, *exc: object) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+def _finish(
+    summary: MonitorSummary, cameras: CameraSet, plot_out: str | Path | None, rate: float | None
+) -> None:
+    summary.corrupt_frames = dict(cameras.corrupt)
+    summary.skipped_frames = cameras.skipped
+    summary.stopped = cameras.stopped
     if summary.frames == 0:
-        names = ", ".join(s.spec for s in opened)
+        if cameras.stopped:
+            raise SourceStalled(cameras.stopped)
+        names = ", ".join(s.spec for s in cameras.sources)
         raise FoldlabError(f"{names}: no frame could be read (empty or unreadable stream)")
     if plot_out is not None:
         from foldlab.evaluate.plots import plot_progress
 
-        plot_progress(plot_out, np.asarray(summary.progress), fps=rate, title="foldlab monitor: streaming progress")
-    return summary
+        band = (np.asarray(summary.lower), np.asarray(summary.upper))
+        plot_progress(
+            plot_out,
+            np.asarray(summary.progress),
+            fps=rate,
+            band=band,
+            title="foldlab monitor: streaming progress",
+        )
+
+
+def _band(stream: ProgressStream) -> tuple[float, float]:
+    """The last frame's confidence band (lower, upper)."""
+    last = stream.last
+    return (float(last.lower[0]), float(last.upper[0])) if last is not None else (math.nan, math.nan)
 
 
 def _same_size(views: list[np.ndarray]) -> list[np.ndarray]:
@@ -268,7 +312,9 @@ def _same_size(views: list[np.ndarray]) -> list[np.ndarray]:
     import cv2
 
     h, w = views[0].shape[:2]
-    return [v if v.shape[:2] == (h, w) else cv2.resize(v, (w, h), interpolation=cv2.INTER_AREA) for v in views]
+    return [
+        v if v.shape[:2] == (h, w) else cv2.resize(v, (w, h), interpolation=cv2.INTER_AREA) for v in views
+    ]
 
 
 def _print(line: str) -> None:

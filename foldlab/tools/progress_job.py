@@ -17,9 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from foldlab.atomic import atomic_open
-from foldlab.data import DatasetError, Demo, frame_files, read_demo_folder, read_demo_frames, read_frames
-from foldlab.data.cameras import common_length
-from foldlab.data.frames import probe_video
+from foldlab.data import Demo, frame_files, read_demo_folder, read_demo_frames, read_frames, read_recording
 from foldlab.errors import FoldlabError
 from foldlab.session import Session
 
@@ -42,7 +40,8 @@ def resolve_inputs(inputs: Sequence[str | Path], fps: float | None = None) -> De
     One folder holding videos or frame folders is a demo folder, read by :func:`foldlab.data.read_demo_folder`
     (its ``progress.csv`` and ``meta.json`` included); otherwise each input is one camera (a video file or a
     folder of frames). Either way, cameras that differ by a frame or two are trimmed with a warning, a larger
-    gap is an error, and the frame rate comes from ``meta.json``, the video container or ``fps``, else an error.
+    gap is an error, and the frame rate comes from ``meta.json``, the video container or ``fps``, else an
+    error.
     """
     paths = [Path(p).expanduser() for p in inputs]
     if not paths:
@@ -59,24 +58,7 @@ def resolve_inputs(inputs: Sequence[str | Path], fps: float | None = None) -> De
             key = f"{key}_{len(sources)}"
         sources[key] = p
     name = paths[0].stem if len(paths) == 1 else "_".join(p.stem for p in paths[:3])
-    return _read_camera_files(name, sources, fps)
-
-
-def _read_camera_files(name: str, sources: dict[str, Path], fps: float | None) -> Demo:
-    """A recording given as one file per camera: the demo-folder rules without meta.json or progress.csv."""
-    probes = {c: (len(frame_files(p)), None) if p.is_dir() else probe_video(p) for c, p in sources.items()}
-    for cam, (n, _) in probes.items():
-        if n == 0:
-            raise DatasetError(f"{sources[cam]}: no frames could be decoded (empty or unreadable video)")
-    first = next(iter(sources.values()))
-    num_frames = common_length(first.parent, {c: n for c, (n, _) in probes.items()})
-    rates = sorted({r for _, r in probes.values() if r is not None})
-    rate = rates[0] if rates else fps
-    if rate is None:
-        raise DatasetError(f"{', '.join(map(str, sources.values()))}: frame rate unknown (no rate in a video "
-                           "container); pass --fps")
-    return Demo(id=name, path=first.parent, cameras=dict(sources), num_frames=num_frames, fps=float(rate),
-                meta={}, progress=None, phase=None)
+    return read_recording(sources, name=name, fps=fps)
 
 
 def progress_of(
@@ -103,7 +85,12 @@ def progress_of(
     shown = np.zeros((T, *thumbs.shape[1:]), np.uint8)
     shown[points] = thumbs
     files["plot"] = plot_progress(
-        out / f"{recording.id}_progress.png", pred, recording.progress, frames=shown, points=points, fps=fps,
+        out / f"{recording.id}_progress.png",
+        pred,
+        recording.progress,
+        frames=shown,
+        points=points,
+        fps=fps,
         title=f"{recording.id}: progress (frames at the biggest changes)",
     )
     if video_out is not None:
@@ -159,12 +146,15 @@ def write_progress_video(
     try:
         for t, views in enumerate(zip(*iters, strict=False)):
             height = min(v.shape[0] for v in views)
-            views = [v if v.shape[0] == height else cv2.resize(v, (v.shape[1] * height // v.shape[0], height))
-                     for v in views]
+            views = [
+                v if v.shape[0] == height else cv2.resize(v, (v.shape[1] * height // v.shape[0], height))
+                for v in views
+            ]
             tile = draw_progress_bar(np.concatenate(views, axis=1), float(progress[t]))
             if writer is None:
-                writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps),
-                                         (tile.shape[1], tile.shape[0]))
+                writer = cv2.VideoWriter(
+                    str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (tile.shape[1], tile.shape[0])
+                )
                 if not writer.isOpened():
                     raise FoldlabError(f"{path}: cannot open a video writer (mp4v) there")
             writer.write(cv2.cvtColor(tile, cv2.COLOR_RGB2BGR))

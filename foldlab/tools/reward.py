@@ -69,8 +69,14 @@ class ProgressReward:
             if embedder is not None or estimator is not None:
                 raise FoldlabError("ProgressReward: give either ckpt, or embedder and estimator, not both")
             session = open_session(
-                ckpt, data=data, experts_file=experts_file, camera_names=camera_names, device=device,
-                cache_dir=cache_dir, options=ScoringOptions.from_mapping(options), progress_bar=False,
+                ckpt,
+                data=data,
+                experts_file=experts_file,
+                camera_names=camera_names,
+                device=device,
+                cache_dir=cache_dir,
+                options=ScoringOptions.from_mapping(options),
+                progress_bar=False,
                 trust=trust,
             )
             embedder, estimator = session.embedder, session.estimator
@@ -97,11 +103,15 @@ class ProgressReward:
     def _frames(self, observation: Any) -> np.ndarray:
         if isinstance(observation, Mapping):
             if self.cameras is None:
-                raise FoldlabError("ProgressReward: a dict observation needs camera_names to order its images")
+                raise FoldlabError(
+                    "ProgressReward: a dict observation needs camera_names to order its images"
+                )
             missing = [c for c in self.cameras if c not in observation]
             if missing:
-                raise FoldlabError(f"ProgressReward: observation has no image for camera(s) {', '.join(missing)}; "
-                                   f"keys are {', '.join(map(str, observation))}")
+                raise FoldlabError(
+                    f"ProgressReward: observation has no image for camera(s) {', '.join(missing)}; "
+                    f"keys are {', '.join(map(str, observation))}"
+                )
             views = [np.asarray(observation[c]) for c in self.cameras]
         elif isinstance(observation, list | tuple):
             views = [np.asarray(v) for v in observation]
@@ -110,11 +120,14 @@ class ProgressReward:
             views = [arr] if arr.ndim == 3 else list(arr)
         for v in views:
             if v.ndim != 3 or v.shape[-1] != 3 or v.dtype != np.uint8:
-                raise FoldlabError(f"ProgressReward: each camera image must be (H, W, 3) uint8 RGB; got "
-                                   f"{v.shape} {v.dtype}")
+                raise FoldlabError(
+                    f"ProgressReward: each camera image must be (H, W, 3) uint8 RGB; got {v.shape} {v.dtype}"
+                )
         if self.cameras is not None and len(views) != len(self.cameras):
-            raise CameraMismatchError(f"observation has {len(views)} camera image(s), the reward expects "
-                                      f"{len(self.cameras)} ({', '.join(self.cameras)})")
+            raise CameraMismatchError(
+                f"observation has {len(views)} camera image(s), the reward expects "
+                f"{len(self.cameras)} ({', '.join(self.cameras)})"
+            )
         shape = views[0].shape
         if any(v.shape != shape for v in views):
             import cv2
@@ -163,8 +176,15 @@ def make_wrapper_class() -> type:
         ``info`` gains ``progress`` (the progress now), ``progress_reward`` and ``env_reward``.
         """
 
-        def __init__(self, env: Any, reward: ProgressReward, *, frames: Callable[[Any], Any] | str | None = None,
-                     combine: str = "replace", weight: float = 1.0) -> None:
+        def __init__(
+            self,
+            env: Any,
+            reward: ProgressReward,
+            *,
+            frames: Callable[[Any], Any] | str | None = None,
+            combine: str = "replace",
+            weight: float = 1.0,
+        ) -> None:
             super().__init__(env)
             if combine not in ("replace", "add"):
                 raise FoldlabError(f"ProgressRewardWrapper: combine={combine!r}; accepted: 'replace', 'add'")

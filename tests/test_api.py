@@ -1,0 +1,66 @@
+"""The Python API, run as the README writes it: its code blocks, extracted from README.md, in a folder where
+the paths they name exist (the tiny checkpoint as runs/quickstart/checkpoints/last.ckpt, a bar demo as
+data/synth-default/test_nominal_00)."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_evaluate import needs_progress, train_tiny_checkpoint, write_bar_dataset
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def readme_blocks(section: str = "## Python API") -> list[str]:
+    """The ```python blocks of one README section, in order."""
+    text = (REPO / "README.md").read_text()
+    start = text.index(f"\n{section}\n")
+    end = text.find("\n## ", start + 1)
+    return re.findall(r"```python\n(.*?)```", text[start:end if end > 0 else None], flags=re.S)
+
+
+@pytest.fixture(scope="session")
+def bar_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_bar_dataset(tmp_path_factory.mktemp("bar-api") / "data")
+
+
+@pytest.fixture(scope="session")
+def ckpt(bar_data: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    base = tmp_path_factory.getbasetemp() / "tiny-ckpt"
+    if (base / "tiny.ckpt").is_file():
+        return base / "tiny.ckpt"
+    return train_tiny_checkpoint(bar_data, base)
+
+
+@needs_progress
+def test_readme_python_api_runs_as_written(ckpt: Path, bar_data: Path, tmp_path: Path, monkeypatch) -> None:
+    pytest.importorskip("gymnasium")
+    blocks = readme_blocks()
+    assert len(blocks) >= 3 and "foldlab.load(" in blocks[0] and len(blocks[0].strip().splitlines()) <= 4
+    (tmp_path / "runs/quickstart/checkpoints").mkdir(parents=True)
+    os.symlink(ckpt, tmp_path / "runs/quickstart/checkpoints/last.ckpt")
+    (tmp_path / "data/synth-default").mkdir(parents=True)
+    os.symlink(bar_data / "t_nominal_0", tmp_path / "data/synth-default/test_nominal_00")
+    monkeypatch.chdir(tmp_path)
+    scope: dict[str, object] = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), scope)  # noqa: S102 - the README's own code
+    progress = scope["progress"]
+    assert isinstance(progress, np.ndarray) and progress.shape == (30,)
+    assert np.all((0 <= progress) & (progress <= 1))
+    assert len(scope["live"]) == 30 and scope["embeddings"].shape[:2] == (2, 30)
+    np.testing.assert_allclose(scope["details"].progress, progress, atol=1e-6)
+    assert np.isfinite(scope["reward"]) and 0.0 <= scope["info"]["progress"] <= 1.0
+
+
+def test_api_names_are_importable_from_foldlab() -> None:
+    import foldlab
+
+    for name in ("load", "Metric", "open_session", "Session", "ProgressReward", "ProgressRewardWrapper"):
+        assert getattr(foldlab, name) is not None
+    with pytest.raises(AttributeError):
+        foldlab.no_such_name  # noqa: B018
