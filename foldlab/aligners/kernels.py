@@ -72,6 +72,7 @@ __all__ = [
     "sparse_table",
     "padded_offsets",
     "progress_pair",
+    "progress_path_cost",
     "window_min",
 ]
 
@@ -174,20 +175,18 @@ def direct_cost(x, yt, j):
     return np.sqrt(o)
 
 
-@njit(cache=True, nogil=True, fastmath={"nnan", "nsz", "reassoc", "contract"})
-def _costs_from_dots(xs, ysq, row, tau):
-    # row[j] <- sqrt(xs + ysq[j] - 2 row[j]) (a dot product in, a distance out), in one vectorised pass;
-    # returns the least margin d^2 - tau (xs + ysq[j]): negative if a cell needs the direct formula.
-    # Finite values only, so the fast-math flags (for the vectorised minimum) meet no infinity here.
-    lo = np.inf
+@njit(cache=True, nogil=True)
+def _costs_from_dots(xs, xt, ysq, ythr, row):
+    # row[j] <- sqrt(xs + ysq[j] - 2 row[j]) (a dot product in, a distance out) in one vectorised pass,
+    # all in the dtype of ``row``; returns how many cells cancel (d^2 < xt + ythr[j], the norms times
+    # CANCEL). An integer count vectorises where a floating-point minimum would not (no fast-math).
+    z = xs - xs
+    count = 0
     for j in range(row.shape[0]):
-        s = xs + ysq[j]
-        v = s - (row[j] + row[j])
-        v = v if v > 0 else 0 * v
-        row[j] = np.sqrt(v)
-        t = v - tau * s
-        lo = t if t < lo else lo
-    return lo
+        v = (xs + ysq[j]) - (row[j] + row[j])
+        count += v < xt + ythr[j]
+        row[j] = np.sqrt(v if v > z else z)
+    return count
 
 
 @njit(cache=True, nogil=True)
@@ -199,13 +198,19 @@ def blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, out):
     tile = out[:k]
     np.dot(x[i0:i1], ye, tile)
     m = ye.shape[1]
+    ythr = np.empty_like(ysq)
+    for j in range(m):
+        ythr[j] = tau * ysq[j]
+    xthr = np.empty_like(xsq[i0:i1])
+    for r in range(k):
+        xthr[r] = tau * xsq[i0 + r]
     for r in range(k):
         row = tile[r]
-        xs = xsq[i0 + r]
-        if _costs_from_dots(xs, ysq, row, tau) < 0:
+        xt = xthr[r]
+        if _costs_from_dots(xsq[i0 + r], xt, ysq, ythr, row) > 0:
             for j in range(m):
                 c = row[j]
-                if c * c < tau * (xs + ysq[j]):
+                if c * c < xt + ythr[j]:
                     row[j] = direct_cost(x[i0 + r], ye, j)
 
 
@@ -363,18 +368,20 @@ _STRIP = 4  # query rows of a symmetric-pattern DTW swept together (see _dtw_str
 
 @njit(cache=True, nogil=True, inline="always")
 def _sym_cell(diag, left, up, c, w):
-    """One cell of symmetric1/2 DTW, with the tie order of ``dtw_row``: diagonal, horizontal, vertical."""
-    best = diag + w * c
-    code = DIAG
-    v = left + c
-    if v < best:
-        best = v
-        code = HORIZ
-    v = up + c
-    if v < best:
-        best = v
-        code = VERT
-    return best, code
+    """One cell of symmetric1/2 DTW, with the tie order of ``dtw_row``: diagonal, horizontal, vertical.
+
+    Selects, not branches (which neighbour wins is a coin toss on real data). The diagonal and the
+    vertical candidate do not depend on this row's previous cell, so they are compared first, off the
+    row's dependency chain, which is then one add and one minimum; the tie order only shapes the code.
+    """
+    dv = diag + w * c
+    uv = up + c
+    lv = left + c
+    m1 = uv if uv < dv else dv
+    h = lv < dv
+    b = lv if h else dv
+    k = HORIZ if h else DIAG
+    return (lv if lv < m1 else m1), (VERT if uv < b else k)
 
 
 @njit(cache=True, nogil=True)
@@ -695,6 +702,26 @@ def _progress_padded_row(lc, table, p, s, k, out):
 
 
 @njit(cache=True, nogil=True)
+def progress_path_cost(x, yt, start, path_j):
+    """The cost of the matched expert frames ``path_j`` (N,) with direct local costs, added in the
+    recursion's order: bit for bit what streaming (``progress_online_step``) accumulates along them."""
+    acc = np.float64(direct_cost(x[0], yt, start + path_j[0]))
+    for i in range(1, x.shape[0]):
+        acc = direct_cost(x[i], yt, start + path_j[i]) + acc
+    return acc
+
+
+@njit(cache=True, nogil=True)
+def _progress_row(i, lc, D, s, w, open_begin, buf_a, buf_b):
+    m = lc.shape[0]
+    if i == 0:
+        _progress_first_row(lc, D[0, s : s + m], open_begin)
+    else:
+        table, k = sparse_table(D[i - 1], w, buf_a, buf_b)
+        _progress_padded_row(lc, table, s, s, k, D[i, s : s + m])
+
+
+@njit(cache=True, nogil=True)
 def progress_pair(x, yt, start, stop, s, open_begin, path_j):
     """The paper's aligner, offline, for query ``x`` (N, d) against expert ``yt[:, start:stop]``.
 
@@ -702,28 +729,44 @@ def progress_pair(x, yt, start, stop, s, open_begin, path_j):
     ``min_j D[N-1, j]`` (the path ends at the lowest such ``j``). Keeps ``D`` (N, M) float64 to backtrack,
     each row between ``s`` infinities so that the next row's window minimum reads it in place: the
     predecessor of ``(i, j)`` is recomputed as the window's argmin, which is cheaper than carrying
-    argmins through the sliding minimum.
+    argmins through the sliding minimum. Local costs as in ``dtw_pair``: BLAS tiles choose the path, and
+    the cost returned is the path's with direct distances (:func:`progress_path_cost`).
     """
     n = x.shape[0]
+    d = x.shape[1]
     m = stop - start
     w = 2 * s + 1
-    lc = np.empty(m, dtype=yt.dtype)
     buf_a = np.empty(m + 2 * s, dtype=np.float64)
     buf_b = np.empty(m + 2 * s, dtype=np.float64)
-    D = np.full((n, m + 2 * s), np.inf)
-    local_cost_row(x[0], yt, start, stop, lc)
-    _progress_first_row(lc, D[0, s : s + m], open_begin)
-    for i in range(1, n):
-        local_cost_row(x[i], yt, start, stop, lc)
-        table, k = sparse_table(D[i - 1], w, buf_a, buf_b)
-        _progress_padded_row(lc, table, s, s, k, D[i, s : s + m])
+    D = np.empty((n, m + 2 * s), dtype=np.float64)
+    for i in range(n):
+        D[i, :s] = np.inf
+        D[i, s + m :] = np.inf
+    rows = min(blas_rows(m, d), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
+    if rows > 0:
+        ye = np.ascontiguousarray(yt[:, start:stop])
+        xsq = squared_norms(x)
+        ysq = squared_norms_t(ye)
+        tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
+        lc = np.empty((rows, m), dtype=yt.dtype)
+        for i0 in range(0, n, rows):
+            i1 = min(n, i0 + rows)
+            blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, lc)
+            for i in range(i0, i1):
+                _progress_row(i, lc[i - i0], D, s, w, open_begin, buf_a, buf_b)
+    else:
+        lc1 = np.empty(m, dtype=yt.dtype)
+        for i in range(n):
+            local_cost_row(x[i], yt, start, stop, lc1)
+            _progress_row(i, lc1, D, s, w, open_begin, buf_a, buf_b)
     j = _argmin(D[n - 1, s : s + m])
-    cost = D[n - 1, s + j]
     path_j[n - 1] = j
     for i in range(n - 1, 0, -1):
         j = _window_argmin(D[i - 1, s : s + m], j, s)
         path_j[i - 1] = j
-    return cost
+    if rows > 0:
+        return progress_path_cost(x, yt, start, path_j)
+    return D[n - 1, s + path_j[n - 1]]
 
 
 @njit(cache=True, parallel=True)
