@@ -61,7 +61,7 @@ def _label(values: Mapping[str, Any]) -> str:
 
 def _quantities(
     rows: Sequence[Mapping[str, Any]], metric: str, verdicts: list[str], metrics: list[str]
-) -> dict:
+) -> dict[str, Spread]:
     out: dict[str, Spread] = {metric: spread([r[metric] for r in rows])}
     if not verdicts and not metrics:
         return out
