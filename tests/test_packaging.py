@@ -188,7 +188,10 @@ def test_wheel_installs_into_a_fresh_venv_and_trains_from_an_empty_folder(tmp_pa
     clock["print_config + fit (side by side)"] = time.perf_counter()
     marks = list(clock.items())
     phases = (f"{k} {t - marks[i][1]:.1f} s" for i, (k, t) in enumerate(marks[1:]))
-    print("wheel test phases:", ", ".join(phases))
+    import resource  # CPU seconds say more than wall time on a shared machine
+
+    cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print("wheel test phases:", ", ".join(phases), f"; subprocess CPU {cpu.ru_utime + cpu.ru_stime:.1f} s")
     for name, ((_, stderr), rc) in out.items():
         assert rc == 0, f"{name}: {stderr[-3000:]}"
 
