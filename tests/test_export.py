@@ -158,3 +158,23 @@ def test_bad_bundle_is_one_line_naming_it(bundle_dir: Path, tmp_path: Path, dama
         open_bundle(b)
     message = str(info.value)
     assert "\n" not in message and str(named) in message
+
+
+def test_api_and_monitor_run_on_a_bundle(session, bundle_dir: Path, data: Path, tmp_path: Path) -> None:
+    import foldlab
+    from foldlab.tools.monitor import monitor
+
+    demo = session.index.split("test")[0]
+    by_bundle = foldlab.load(bundle_dir).progress(demo.path)
+    by_checkpoint = foldlab.load(session.embedder.info.checkpoint, data=data).progress(demo.path)
+    assert by_bundle.shape == (demo.num_frames,)
+    # Only the embeddings differ (< 1e-4): a tie that flips a matched frame is the most that could differ.
+    assert np.mean(np.abs(by_bundle - by_checkpoint)) < 1e-3
+    from foldlab.session import open_session
+
+    on_bundle = open_session(bundle_dir)
+    summary = monitor(on_bundle, [str(demo.cameras[c]) for c in on_bundle.cameras], echo=lambda _line: None,
+                      csv_out=tmp_path / "monitor.csv")
+    assert summary.frames == demo.num_frames
+    expected = session.estimator.score(session.embedder.embed_demo(demo), mode="causal")
+    assert np.mean(np.abs(np.asarray(summary.progress) - expected)) < 1e-3
