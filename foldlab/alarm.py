@@ -26,7 +26,7 @@ import numpy as np
 
 from foldlab.errors import FoldlabError
 
-__all__ = ["AlarmStream", "OffTrackAlarm", "alarm_roc"]
+__all__ = ["AlarmStream", "OffTrackAlarm", "alarm_roc", "alarm_table", "off_track_frames", "session_alarm"]
 
 
 class OffTrackAlarm:
@@ -214,3 +214,44 @@ def alarm_roc(
             out["false_alarm_rate"] = float(np.mean(y_on > alarm.threshold))
             out["detection_rate"] = float(np.mean(y_off > alarm.threshold))
     return out
+
+
+def session_alarm(
+    session: Any, rate: float = 0.05, *, window: int = 3, split: str = "val"
+) -> OffTrackAlarm | None:
+    """An alarm over ``session``'s experts, calibrated on its dataset's ``split`` (the demos it calls normal)
+    for the false-alarm ``rate``; None when the session has no such demos (a bundle, an empty val split)."""
+    index = getattr(session, "index", None)
+    normal = index.split(split) if index is not None else []
+    if not normal:
+        return None
+    alarm = OffTrackAlarm(session.estimator, window=window)
+    alarm.calibrate([session_embeddings(session, d) for d in normal], rate)
+    return alarm
+
+
+def session_embeddings(session: Any, demo: Any) -> np.ndarray:
+    """A demo's (V, T, d) embeddings, cameras as the session's estimator has them."""
+    emb = session.embedder.embed_demo(demo)
+    names = list(demo.cameras)
+    if set(session.cameras) <= set(names):
+        emb = emb[[names.index(c) for c in session.cameras]]
+    return emb
+
+
+def alarm_table(report: dict[str, Any]) -> list[str]:
+    """report.md lines for :func:`alarm_roc`'s result."""
+    if "roc_auc" not in report:
+        return ["The off-track alarm: no off-track ground truth (meta.json `off_track`) in this split."]
+    lines = [
+        f"Off-track alarm (docs/EVALUATION.md): ROC AUC **{report['roc_auc']:.3f}** of "
+        f"{report['off_track_frames']} off-track frames against {report['on_track_frames']} frames of "
+        f"nominal demos; threshold {report['threshold']:.3f} calibrated on val for a false-alarm rate of "
+        f"{report['rate']:.0%}: {report.get('false_alarm_rate', float('nan')):.1%} on nominal test demos, "
+        f"{report.get('detection_rate', float('nan')):.1%} of off-track frames flagged.",
+        "",
+        "| scenario | ROC AUC against nominal frames |",
+        "|---|---|",
+    ]
+    lines += [f"| {k} | {v:.3f} |" for k, v in report.get("roc_auc_by_scenario", {}).items()]
+    return lines
