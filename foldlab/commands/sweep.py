@@ -33,7 +33,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--study-name", default=None, help="default: the file's study_name, else its file name"
     )
     parser.add_argument(
-        "--output-dir", default=None, help="trial folders and results (default: runs/sweeps/<study>)"
+        "--out",
+        "--output-dir",
+        dest="output_dir",
+        default=None,
+        metavar="DIR",
+        help="trial folders and results (default: the file's output_dir, else runs/sweeps/<study>); "
+        "--out as in every foldlab command",
     )
     parser.add_argument(
         "--max-trials", type=int, default=None, help="stop this worker after this many trials"
