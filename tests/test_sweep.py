@@ -587,6 +587,21 @@ def test_seeds_sweep_gives_mean_and_spread_of_every_verdict_and_metric(tmp_path)
     assert "| nominal/mae | 0.11 ± 0.01 | 0.11 ± 0.01 |" in section
 
 
+def test_packaged_sweep_by_name_from_an_empty_folder(tmp_path, monkeypatch, capsys):
+    import argparse
+
+    from foldlab.commands import sweep as command
+
+    monkeypatch.chdir(tmp_path)
+    parser = argparse.ArgumentParser()
+    command.configure(parser)
+    assert command.run(parser.parse_args(["--config", "sweep/seeds", "--dry-run", "--out", "o"])) == 0
+    out = capsys.readouterr().out
+    assert "study 'seeds': grid of 3 (3 trials)" in out
+    assert "every trial is also evaluated on the test split" in out and "mean and spread over 'seed'" in out
+    assert "default_root_dir: o/trial_0" in out and not list(tmp_path.iterdir())  # a dry run writes nothing
+
+
 def test_shipped_seeds_sweep_file():
     seeds = load_sweep(REPO / "configs" / "sweep" / "seeds.yaml")
     assert (seeds.seeds, seeds.evaluate_split, seeds.space.size) == ("seed", "test", 3)
