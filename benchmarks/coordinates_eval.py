@@ -11,7 +11,8 @@ demos passed, mean mae over all demos, nominal and speed mae, fake_fold and rand
 ``label_err``: the mean |coordinate - progress.csv| over the experts' frames. ``progress.csv`` is read only
 to score (label_err and the harness's metrics); no coordinate sees it.
 
-Expert sets: ``clean`` (the dataset's experts.txt: clean one-go demos) and ``paused``: the first ``--n-experts``
+Expert sets: ``clean`` (the dataset's experts.txt: clean one-go demos) and ``paused``: the first
+``--n-experts``
 nominal train demos that are *not* clean (pauses, speed jitter): the case the coordinate is meant for.
 A name ``NAME:key=value,...`` builds the coordinate ``NAME`` with those keyword arguments (e.g.
 ``arc_length_floor:quantile=0.5,smooth=1``). Prints the CPU model; no timing is measured.
@@ -34,7 +35,9 @@ import numpy as np
 def _cpu() -> str:
     try:
         out = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-        return next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
+        return next(
+            (ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?"
+        )
     except OSError:
         return platform.processor() or "?"
 
@@ -98,8 +101,14 @@ def main(argv: list[str] | None = None) -> int:
                 index.experts = _paused_experts(index, args.n_experts)
             for name in names:
                 opts = EvalOptions(
-                    aligner={"name": "progress_dtw", "max_step": args.max_step}, fusion="paper", coordinate=name,
-                    plots=False, probe_demos=0, pairs=2, cost_frames=2, progress_bar=False,
+                    aligner={"name": "progress_dtw", "max_step": args.max_step},
+                    fusion="paper",
+                    coordinate=name,
+                    plots=False,
+                    probe_demos=0,
+                    pairs=2,
+                    cost_frames=2,
+                    progress_bar=False,
                 )
                 res = evaluate_index(embedder, index, Path(args.out) / "run", opts)
                 r = res["rows"]
@@ -109,20 +118,29 @@ def main(argv: list[str] | None = None) -> int:
                     return r[s]["method"][k]["mean"] if s in r and k in r[s]["method"] else float("nan")
 
                 row = {
-                    "ckpt": ck, "experts": which, "coordinate": name,
-                    "verdicts": sum(r[s]["verdict"]["status"] == "pass" for s in ruled), "of": len(ruled),
-                    "demos": r["all"]["demo_pass"], "mae": m("all", "mae"),
-                    "nominal": m("nominal", "mae"), "speed": m("speed", "mae"),
+                    "ckpt": ck,
+                    "experts": which,
+                    "coordinate": name,
+                    "verdicts": sum(r[s]["verdict"]["status"] == "pass" for s in ruled),
+                    "of": len(ruled),
+                    "demos": r["all"]["demo_pass"],
+                    "mae": m("all", "mae"),
+                    "nominal": m("nominal", "mae"),
+                    "speed": m("speed", "mae"),
                     "fake_rise": m("fake_fold", "rise_after_progress"),
                     "random_rise": m("random_motion", "rise_after_progress"),
                     "label_err": _label_err(embedder, index, name),
                     "failed": [s for s in ruled if r[s]["verdict"]["status"] == "fail"],
                 }
                 rows.append(row)
-                print(f"{Path(ck).parent.parent.parent.name:>12} {which:>6} {name:>34} verdicts {row['verdicts']}/"
-                      f"{row['of']} demos {row['demos']:>5} mae {row['mae']:.3f} nominal {row['nominal']:.3f} "
-                      f"speed {row['speed']:.3f} fake_rise {row['fake_rise']:.3f} "
-                      f"random_rise {row['random_rise']:.3f} label_err {row['label_err']:.3f}", flush=True)
+                print(
+                    f"{Path(ck).parent.parent.parent.parent.name:>12} {which:>6} {name:>34} "
+                    f"verdicts {row['verdicts']}/"
+                    f"{row['of']} demos {row['demos']:>5} mae {row['mae']:.3f} nominal {row['nominal']:.3f} "
+                    f"speed {row['speed']:.3f} fake_rise {row['fake_rise']:.3f} "
+                    f"random_rise {row['random_rise']:.3f} label_err {row['label_err']:.3f}",
+                    flush=True,
+                )
     print("\nmean (min-max) over checkpoints:")
     keys = ("verdicts", "mae", "nominal", "speed", "fake_rise", "random_rise", "label_err")
     for which in args.experts:

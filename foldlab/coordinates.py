@@ -98,15 +98,19 @@ def floored_steps(experts: Sequence[np.ndarray], quantile: float = 0.3, smooth: 
     return [np.maximum(s - floor, 0.0) for s in steps]
 
 
-def arc_length_floor(experts: Sequence[np.ndarray], quantile: float = 0.3, smooth: int = 3) -> list[np.ndarray]:
-    """Arc length of the smoothed trajectory counting only motion above the noise floor (:func:`floored_steps`)."""
+def arc_length_floor(
+    experts: Sequence[np.ndarray], quantile: float = 0.3, smooth: int = 3
+) -> list[np.ndarray]:
+    """Arc length of the smoothed trajectory counting only motion above the noise floor
+    (:func:`floored_steps`)."""
     return [
-        _normalised_cumsum(s, i, "arc_length_floor") for i, s in enumerate(floored_steps(experts, quantile, smooth))
+        _normalised_cumsum(s, i, "arc_length_floor")
+        for i, s in enumerate(floored_steps(experts, quantile, smooth))
     ]
 
 
 def _cross_average(experts: Sequence[np.ndarray], own: list[np.ndarray]) -> list[np.ndarray]:
-    """Each expert frame's mean of ``own`` coordinates at the frames every expert aligns to it (canonical DTW)."""
+    """Each expert frame's mean of ``own`` coordinates at the frames every expert aligns to it (DTW)."""
     from foldlab.aligners.dtw import DTW
 
     if len(experts) == 1:
@@ -143,7 +147,7 @@ COORDINATES: dict[str, Coordinate] = {
 
 
 def expert_coordinates(name: str, experts: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """The coordinate ``name`` (a ``COORDINATES`` key) of each expert trajectory in ``experts`` ((M_e, d) each)."""
+    """The coordinate ``name`` (a ``COORDINATES`` key) of each expert trajectory in ``experts`` ((M_e, d))."""
     if name not in COORDINATES:
         raise FoldlabError(
             f"coordinate: {name!r} is not supported; choose one of {', '.join(COORDINATES)} "

@@ -13,7 +13,16 @@ def test_random_erasing_is_off_by_default_and_per_image() -> None:
     images = torch.rand(40, 3, 16, 16, generator=torch.Generator().manual_seed(0))
     off = Augment(16, brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1))
     torch.testing.assert_close(off(images.clone()), images)
-    on = Augment(16, brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1), erase=0.5, erase_scale=(0.1, 0.2))
+    on = Augment(
+        16,
+        brightness=0,
+        contrast=0,
+        saturation=0,
+        hue=0,
+        crop_scale=(1, 1),
+        erase=0.5,
+        erase_scale=(0.1, 0.2),
+    )
     torch.manual_seed(3)
     out = on(images.clone())
     changed = (out != images).flatten(1).any(1)

@@ -20,8 +20,9 @@ def curve(progress: np.ndarray, rng: np.random.Generator, noise: float = 0.0) ->
 def paused(pause_at: float, length: int = 25) -> np.ndarray:
     """Progress of a demo that runs steadily with one pause of ``length`` frames at ``pause_at``."""
     a = int(60 * pause_at)
-    return np.concatenate([np.linspace(0, 1, 60)[:a], np.full(length, np.linspace(0, 1, 60)[a]),
-                           np.linspace(0, 1, 60)[a:]])
+    return np.concatenate(
+        [np.linspace(0, 1, 60)[:a], np.full(length, np.linspace(0, 1, 60)[a]), np.linspace(0, 1, 60)[a:]]
+    )
 
 
 def label_err(name: str, truths: list[np.ndarray], noise: float = 0.0, seed: int = 0) -> float:

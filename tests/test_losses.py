@@ -1,4 +1,4 @@
-"""Issue 11.1's label-free training terms (foldlab.models.losses) and random erasing (foldlab.data.augment)."""
+"""Issue 11.1's label-free training terms (foldlab.models.losses) and their use in TCNModule."""
 
 from __future__ import annotations
 
@@ -40,7 +40,9 @@ def test_tcc_has_gradients_and_is_zero_with_one_demo() -> None:
     one = _batch(n_demos=1)
     y = torch.randn(len(one["demo"]), 8, requires_grad=True)
     zero = tcc_cycle_loss(y, one["demo"], one["camera"], one["time"])
-    assert float(zero.detach()) == 0.0 and zero.requires_grad  # connected to the graph (DDP sees every parameter)
+    assert (
+        float(zero.detach()) == 0.0 and zero.requires_grad
+    )  # connected to the graph (DDP sees every parameter)
 
 
 def test_cross_view_weight_one_is_the_plain_triplet_loss_and_weights_other_cameras() -> None:
@@ -50,7 +52,9 @@ def test_cross_view_weight_one_is_the_plain_triplet_loss_and_weights_other_camer
     plain = triplet_margin_loss(x, trip, 5.0)
     torch.testing.assert_close(weighted_triplet_margin_loss(x, trip, 5.0, b["camera"], 1.0), plain)
     # positive 1 is in the other camera (weight 3), positive 2 in the anchor's own (weight 1)
-    hinge = [torch.relu((x[0] - x[p]).pow(2).sum() - (x[0] - x[n]).pow(2).sum() + 5.0) for p, n in ((1, 4), (2, 5))]
+    hinge = [
+        torch.relu((x[0] - x[p]).pow(2).sum() - (x[0] - x[n]).pow(2).sum() + 5.0) for p, n in ((1, 4), (2, 5))
+    ]
     expected = (3.0 * hinge[0] + hinge[1]) / 4.0
     torch.testing.assert_close(weighted_triplet_margin_loss(x, trip, 5.0, b["camera"], 3.0), expected)
 
@@ -58,7 +62,9 @@ def test_cross_view_weight_one_is_the_plain_triplet_loss_and_weights_other_camer
 def test_loss_terms_spec() -> None:
     assert not LossTerms.from_spec(None).active and not LossTerms.from_spec({}).active
     terms = LossTerms.from_spec({"tcc": {"weight": 0.5}, "cross_view_weight": 2})
-    assert terms.active and terms.tcc is not None and terms.tcc.weight == 0.5 and terms.cross_view_weight == 2.0
+    assert (
+        terms.active and terms.tcc is not None and terms.tcc.weight == 0.5 and terms.cross_view_weight == 2.0
+    )
     with pytest.raises(FoldlabError, match="unknown term"):
         LossTerms.from_spec({"tcc_weight": 1.0})
     with pytest.raises(FoldlabError, match="tcc: unknown option"):
@@ -68,11 +74,35 @@ def test_loss_terms_spec() -> None:
 def test_tcn_module_trains_a_step_with_the_terms() -> None:
     from foldlab.models.tcn import TCNModule
 
-    m = TCNModule(conv_channels=(8, 8, 8, 8), fc_dim=16, embedding_dim=8, eps_seconds=1.0,
-                  loss_terms={"tcc": {"weight": 1.0}, "cross_view_weight": 2.0})
+    m = TCNModule(
+        conv_channels=(8, 8, 8, 8),
+        fc_dim=16,
+        embedding_dim=8,
+        eps_seconds=1.0,
+        loss_terms={"tcc": {"weight": 1.0}, "cross_view_weight": 2.0},
+    )
     b = _batch(n_demos=2, steps=4, cams=2)
     b["images"] = torch.rand(len(b["demo"]), 3, 64, 64)
     m.log = lambda *a, **k: None  # no trainer attached
     loss = m._step(b, "train")
     loss.backward()
     assert torch.isfinite(loss) and any(p.grad is not None for p in m.parameters())
+
+
+def test_tcc_classification_penalises_a_collapsed_embedding_which_regression_rewards() -> None:
+    b = _batch(n_demos=4, steps=8, cams=3)
+    gen = torch.Generator().manual_seed(2)
+    scattered = torch.nn.functional.normalize(torch.randn(len(b["demo"]), 16, generator=gen), dim=1)
+    collapsed = scattered[:1].expand_as(scattered) + 1e-4 * torch.randn(scattered.shape, generator=gen)
+    args = (b["demo"], b["camera"], b["time"])
+    cls = {
+        n: float(tcc_cycle_loss(x, *args)) for n, x in (("scattered", scattered), ("collapsed", collapsed))
+    }
+    reg = {
+        n: float(tcc_cycle_loss(x, *args, variant="regression"))
+        for n, x in (("scattered", scattered), ("collapsed", collapsed))
+    }
+    assert cls["collapsed"] > cls["scattered"]  # the default cannot lower its loss by collapsing
+    assert reg["collapsed"] < reg["scattered"]  # why it is not the default (a screening run collapsed)
+    with pytest.raises(FoldlabError, match="variant"):
+        LossTerms.from_spec({"tcc": {"variant": "contrastive"}})

@@ -25,7 +25,9 @@ from foldlab.errors import FoldlabError
 __all__ = ["Augment", "HueRotate"]
 
 # RGB <-> YIQ: a hue shift is a rotation of the (I, Q) chroma plane, a 3x3 matrix on the channels.
-_RGB2YIQ = torch.tensor([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]], dtype=torch.float64)
+_RGB2YIQ = torch.tensor(
+    [[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]], dtype=torch.float64
+)
 _YIQ2RGB = torch.linalg.inv(_RGB2YIQ)
 
 
@@ -74,9 +76,10 @@ class Augment:
         degrees: rotation range of ``RandomAffine`` (+-degrees); 0 (default) with ``translate=0`` switches it
             off (it leaves black borders and resamples a second time).
         translate: translation range of ``RandomAffine`` as a fraction of the side.
-        erase: probability that an image gets one erased rectangle (0, the default, switches erasing off); drawn
-            per image, not per sequence (see the module docstring).
-        erase_scale: area fraction range of the rectangle; erase_ratio: its aspect ratio range (height / width).
+        erase: probability that an image gets one erased rectangle (0, the default, switches erasing off);
+            drawn per image, not per sequence (see the module docstring).
+        erase_scale: area fraction range of the rectangle.
+        erase_ratio: aspect ratio range of the rectangle (height / width).
     """
 
     def __init__(
@@ -96,7 +99,9 @@ class Augment:
     ) -> None:
         steps: list[v2.Transform] = []
         if tuple(crop_scale) != (1.0, 1.0):
-            steps.append(v2.RandomResizedCrop(size, scale=tuple(crop_scale), ratio=tuple(crop_ratio), antialias=True))
+            steps.append(
+                v2.RandomResizedCrop(size, scale=tuple(crop_scale), ratio=tuple(crop_ratio), antialias=True)
+            )
         if degrees > 0 or translate > 0:
             steps.append(v2.RandomAffine(degrees=degrees, translate=(translate, translate)))
         if brightness or contrast or saturation:
@@ -107,7 +112,9 @@ class Augment:
             raise FoldlabError(f"Augment: erase={erase!r} must be a probability in [0, 1]")
         lo, hi = (float(v) for v in erase_scale)
         if not 0.0 < lo <= hi <= 1.0:
-            raise FoldlabError(f"Augment: erase_scale={tuple(erase_scale)!r} must be an area range 0 < lo <= hi <= 1")
+            raise FoldlabError(
+                f"Augment: erase_scale={tuple(erase_scale)!r} must be an area range 0 < lo <= hi <= 1"
+            )
         rlo, rhi = (float(v) for v in erase_ratio)
         if not 0.0 < rlo <= rhi:
             raise FoldlabError(f"Augment: erase_ratio={tuple(erase_ratio)!r} must be a range 0 < lo <= hi")

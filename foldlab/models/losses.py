@@ -6,11 +6,15 @@ task's state that is shared across demos and cameras, rather than of whatever mo
 * ``cross_view_weight`` (paper §4.1, multi-view TCN): triplets whose positive comes from another camera than
   the anchor weigh this much more in the triplet mean (1 = the paper's plain mean). Such a positive shows the
   same moment from elsewhere, so what they pull together is the scene's state, not one view's pixels.
-* ``tcc``: TCC's cycle-back regression (Dwibedi et al. 2019, "Temporal Cycle-Consistency Learning"): for every
+* ``tcc``: TCC's cycle-back loss (Dwibedi et al. 2019, "Temporal Cycle-Consistency Learning"): for every
   pair of sequences (demo, camera) of *different* demos in the batch, each frame's soft nearest neighbour in
   the other sequence must cycle back to the frame itself. Sequences are the batch's sampled time steps of one
-  demo and camera, in time order; the regression target is the frame's rank. Frames of two demos at the same
+  demo and camera, in time order; the target is the frame's rank. Frames of two demos at the same
   stage are pulled together even where their arms differ, which a within-demo triplet never asks.
+  ``variant: classification`` (default) is TCC's cycle-back classification (cross-entropy of the cycled-back
+  distribution against the frame); ``regression`` is its regression with variance, which rewards a collapsed
+  embedding here (all frames alike: a uniform cycle-back, a large variance) and collapsed the first screening
+  run.
 
 ``LossTerms.from_spec({"tcc": {"weight": 0.1, "temperature": 0.1}, "cross_view_weight": 2.0})`` builds them;
 ``None`` or ``{}`` is the paper's loss exactly.
@@ -27,11 +31,17 @@ import torch
 from foldlab.errors import FoldlabError
 from foldlab.miners.base import Triplets
 
-__all__ = ["LossTerms", "TCCLoss", "tcc_cycle_loss", "weighted_triplet_margin_loss"]
+__all__ = ["TCC_VARIANTS", "LossTerms", "TCCLoss", "tcc_cycle_loss", "weighted_triplet_margin_loss"]
+
+TCC_VARIANTS = ("classification", "regression")
 
 
 def weighted_triplet_margin_loss(
-    embeddings: torch.Tensor, triplets: Triplets, margin: float, camera: torch.Tensor, cross_view_weight: float
+    embeddings: torch.Tensor,
+    triplets: Triplets,
+    margin: float,
+    camera: torch.Tensor,
+    cross_view_weight: float,
 ) -> torch.Tensor:
     """The triplet loss with triplets whose positive is in another camera weighted ``cross_view_weight``.
 
@@ -47,7 +57,9 @@ def weighted_triplet_margin_loss(
     return (w * hinge).sum() / w.sum()
 
 
-def _sequences(demo: torch.Tensor, camera: torch.Tensor, time: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _sequences(
+    demo: torch.Tensor, camera: torch.Tensor, time: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Batch indices of each (demo, camera) sequence in time order (G, S), and each sequence's demo (G,).
 
     Sequences of another length than the most common one (a demo drawn twice in a batch) are left out.
@@ -64,16 +76,24 @@ def _sequences(demo: torch.Tensor, camera: torch.Tensor, time: torch.Tensor) -> 
 
 
 def tcc_cycle_loss(
-    embeddings: torch.Tensor, demo: torch.Tensor, camera: torch.Tensor, time: torch.Tensor,
-    temperature: float = 0.1, variance_lambda: float = 1e-3,
+    embeddings: torch.Tensor,
+    demo: torch.Tensor,
+    camera: torch.Tensor,
+    time: torch.Tensor,
+    temperature: float = 0.1,
+    variance_lambda: float = 1e-3,
+    variant: str = "classification",
 ) -> torch.Tensor:
-    """TCC's cycle-back regression loss over every ordered pair of sequences of different demos.
+    """TCC's cycle-back loss over every ordered pair of sequences of different demos.
 
-    For frame i of sequence u and sequence v: ``alpha = softmax_j(-|u_i - v_j|^2 / T)``, ``v~ = sum_j alpha_j v_j``,
-    ``beta = softmax_k(-|v~ - u_k|^2 / T)``, ``mu = sum_k beta_k k``, ``var = sum_k beta_k (k - mu)^2``; the loss
-    is ``(i - mu)^2 / var + variance_lambda * log var``, averaged over (u, v, i). Zero (connected to the graph)
-    when the batch has no two demos.
+    For frame i of sequence u and sequence v: ``alpha = softmax_j(-|u_i - v_j|^2 / T)``,
+    ``v~ = sum_j alpha_j v_j``,
+    ``beta = softmax_k(-|v~ - u_k|^2 / T)``. ``classification``: the loss is ``-log beta_i``; ``regression``:
+    with ``mu = sum_k beta_k k`` and ``var = sum_k beta_k (k - mu)^2``, ``(i - mu)^2 / var + variance_lambda *
+    log var``. Averaged over (u, v, i). Zero (connected to the graph) when the batch has no two demos.
     """
+    if variant not in TCC_VARIANTS:
+        raise FoldlabError(f"tcc: variant must be one of {TCC_VARIANTS}; got {variant!r}")
     seq, seq_demo = _sequences(demo, camera, time)
     if len(seq) < 2 or seq.shape[1] < 2:
         return embeddings.float().sum() * 0.0
@@ -83,11 +103,15 @@ def tcc_cycle_loss(
     alpha = torch.softmax(-d_uv / temperature, dim=-1)
     soft = alpha @ x[None].expand(g, g, s, -1)  # (u, v, i, d): u_i's soft nearest neighbour in v
     d_back = torch.cdist(soft, x[:, None].expand(g, g, s, -1)).pow(2)  # (u, v, i, k)
-    beta = torch.softmax(-d_back / temperature, dim=-1)
     k = torch.arange(s, dtype=x.dtype, device=x.device)
-    mu = beta @ k
-    var = (beta * (k - mu[..., None]).pow(2)).sum(-1).clamp_min(1e-6)
-    per = (k - mu).pow(2) / var + variance_lambda * var.log()  # target of (u, v, i) is i
+    if variant == "classification":
+        log_beta = torch.log_softmax(-d_back / temperature, dim=-1)
+        per = -torch.diagonal(log_beta, dim1=-2, dim2=-1)  # (u, v, i): -log beta_i, the target of i is i
+    else:
+        beta = torch.softmax(-d_back / temperature, dim=-1)
+        mu = beta @ k
+        var = (beta * (k - mu[..., None]).pow(2)).sum(-1).clamp_min(1e-6)
+        per = (k - mu).pow(2) / var + variance_lambda * var.log()
     pairs = seq_demo[:, None] != seq_demo[None, :]
     if not bool(pairs.any()):
         return embeddings.float().sum() * 0.0
@@ -101,10 +125,17 @@ class TCCLoss:
     weight: float = 0.1
     temperature: float = 0.1
     variance_lambda: float = 1e-3
+    variant: str = "classification"
 
     def __call__(self, embeddings: torch.Tensor, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
         return self.weight * tcc_cycle_loss(
-            embeddings, batch["demo"], batch["camera"], batch["time"], self.temperature, self.variance_lambda
+            embeddings,
+            batch["demo"],
+            batch["camera"],
+            batch["time"],
+            self.temperature,
+            self.variance_lambda,
+            self.variant,
         )
 
 
@@ -120,7 +151,9 @@ class LossTerms:
         if spec is None:
             return cls()
         if not isinstance(spec, Mapping):
-            raise FoldlabError(f"loss_terms: expected a mapping such as {{tcc: {{weight: 0.1}}}}; got {spec!r}")
+            raise FoldlabError(
+                f"loss_terms: expected a mapping such as {{tcc: {{weight: 0.1}}}}; got {spec!r}"
+            )
         unknown = sorted(set(spec) - {"cross_view_weight", "tcc"})
         if unknown:
             raise FoldlabError(f"loss_terms: unknown term(s) {unknown}; accepted: cross_view_weight, tcc")
@@ -130,13 +163,20 @@ class LossTerms:
         tcc = spec.get("tcc")
         if tcc is not None and tcc is not False:
             opts = {} if tcc is True else dict(tcc)
-            bad = sorted(set(opts) - {"weight", "temperature", "variance_lambda"})
+            bad = sorted(set(opts) - {"weight", "temperature", "variance_lambda", "variant"})
             if bad:
-                raise FoldlabError(f"loss_terms.tcc: unknown option(s) {bad}; accepted: weight, temperature, "
-                                   "variance_lambda")
-            tcc = TCCLoss(**{k: float(v) for k, v in opts.items()})
+                raise FoldlabError(
+                    f"loss_terms.tcc: unknown option(s) {bad}; accepted: weight, temperature, "
+                    "variance_lambda, variant"
+                )
+            variant = str(opts.pop("variant", "classification"))
+            if variant not in TCC_VARIANTS:
+                raise FoldlabError(f"loss_terms.tcc.variant: one of {TCC_VARIANTS}; got {variant!r}")
+            tcc = TCCLoss(**{k: float(v) for k, v in opts.items()}, variant=variant)
             if not (tcc.weight >= 0 and tcc.temperature > 0 and tcc.variance_lambda >= 0):
-                raise FoldlabError(f"loss_terms.tcc: weight >= 0, temperature > 0, variance_lambda >= 0; got {tcc}")
+                raise FoldlabError(
+                    f"loss_terms.tcc: weight >= 0, temperature > 0, variance_lambda >= 0; got {tcc}"
+                )
         else:
             tcc = None
         return cls(cross_view_weight=cvw, tcc=tcc)
