@@ -20,7 +20,7 @@ def readme_blocks(section: str = "## Python API") -> list[str]:
     text = (REPO / "README.md").read_text()
     start = text.index(f"\n{section}\n")
     end = text.find("\n## ", start + 1)
-    return re.findall(r"```python\n(.*?)```", text[start:end if end > 0 else None], flags=re.S)
+    return re.findall(r"```python\n(.*?)```", text[start : end if end > 0 else None], flags=re.S)
 
 
 @pytest.fixture(scope="session")

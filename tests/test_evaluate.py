@@ -80,8 +80,15 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float = FPS) -> None:
     writer.release()
 
 
-def write_demo(root: Path, demo_id: str, kind: str, n: int, scenario: str, labels: bool = True,
-               cameras: tuple[str, ...] = CAMERAS) -> np.ndarray:
+def write_demo(
+    root: Path,
+    demo_id: str,
+    kind: str,
+    n: int,
+    scenario: str,
+    labels: bool = True,
+    cameras: tuple[str, ...] = CAMERAS,
+) -> np.ndarray:
     d = root / demo_id
     d.mkdir(parents=True)
     p = _curve(kind, n)
@@ -108,7 +115,7 @@ TEST_DEMOS = {  # id: (curve, frames, scenario)
 
 
 def write_bar_dataset(root: Path, labels: bool = True, cameras: tuple[str, ...] = CAMERAS) -> Path:
-    """6 train demos (2 of them experts), 1 val, the test demos of ``TEST_DEMOS``; splits.json and experts.txt."""
+    """6 train demos (2 of them experts), 1 val, the test demos of ``TEST_DEMOS``, splits.json, experts.txt"""
     root.mkdir(parents=True)
     train = []
     for k in range(6):
@@ -118,7 +125,9 @@ def write_bar_dataset(root: Path, labels: bool = True, cameras: tuple[str, ...] 
     write_demo(root, "val_0", "linear", 25, "nominal", labels, cameras)
     for demo_id, (kind, n, scenario) in TEST_DEMOS.items():
         write_demo(root, demo_id, kind, n, scenario, labels, cameras)
-    (root / "splits.json").write_text(json.dumps({"train": train, "val": ["val_0"], "test": list(TEST_DEMOS)}))
+    (root / "splits.json").write_text(
+        json.dumps({"train": train, "val": ["val_0"], "test": list(TEST_DEMOS)})
+    )
     (root / "experts.txt").write_text("# clean, linear demos\ntrain_0\ntrain_1\n")
     return root
 
@@ -154,13 +163,29 @@ def train_tiny_checkpoint(data: Path, out: Path) -> Path:
     from foldlab.models.tcn import TCNModule
 
     L.seed_everything(0)
-    dm = FoldDataModule(root=str(data), image_size=SIZE, demos_per_batch=2, steps_per_demo=4,
-                        batches_per_epoch=3, val_batches=1, cache_dir=str(out / "cache"))
+    dm = FoldDataModule(
+        root=str(data),
+        image_size=SIZE,
+        demos_per_batch=2,
+        steps_per_demo=4,
+        batches_per_epoch=3,
+        val_batches=1,
+        cache_dir=str(out / "cache"),
+    )
     model = TCNModule(**TINY_MODEL)
     cb = ModelCheckpoint(dirpath=out / "checkpoints", filename="tiny", save_last=False)
-    trainer = L.Trainer(accelerator="cpu", devices=1, max_steps=3, logger=False, enable_progress_bar=False,
-                        enable_model_summary=False, num_sanity_val_steps=0, limit_val_batches=0, callbacks=[cb],
-                        default_root_dir=str(out))
+    trainer = L.Trainer(
+        accelerator="cpu",
+        devices=1,
+        max_steps=3,
+        logger=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+        limit_val_batches=0,
+        callbacks=[cb],
+        default_root_dir=str(out),
+    )
     trainer.fit(model, datamodule=dm)
     trainer.save_checkpoint(ckpt)
     _TRAINED.update(trainer=trainer, datamodule=dm)
@@ -182,8 +207,9 @@ def _has_progress_api() -> bool:
         return False
 
 
-needs_progress = pytest.mark.skipif(not _has_progress_api(),
-                                    reason="foldlab.progress / aligners / fusion not available yet")
+needs_progress = pytest.mark.skipif(
+    not _has_progress_api(), reason="foldlab.progress / aligners / fusion not available yet"
+)
 
 
 # ----------------------------------------------------------------------------------- embedder
@@ -206,8 +232,12 @@ def test_embedder_loads_checkpoint_in_eval_mode_and_checks_weights(tiny_ckpt: Pa
     assert out.shape == (2, 10, TINY_MODEL["embedding_dim"]) and out.dtype == np.float32
     # Frames at another resolution are resized to the training size first (INTER_AREA): same result as
     # resizing them ourselves.
-    big = np.stack([np.stack([cv2.resize(f, (64, 64), interpolation=cv2.INTER_NEAREST) for f in cam]) for cam in frames])
-    small = np.stack([np.stack([cv2.resize(f, (SIZE, SIZE), interpolation=cv2.INTER_AREA) for f in cam]) for cam in big])
+    big = np.stack(
+        [np.stack([cv2.resize(f, (64, 64), interpolation=cv2.INTER_NEAREST) for f in cam]) for cam in frames]
+    )
+    small = np.stack(
+        [np.stack([cv2.resize(f, (SIZE, SIZE), interpolation=cv2.INTER_AREA) for f in cam]) for cam in big]
+    )
     np.testing.assert_allclose(emb.embed_frames(big), emb.embed_frames(small), atol=1e-6)
 
 
@@ -239,8 +269,9 @@ def test_bad_checkpoints_are_clear_errors(tmp_path: Path) -> None:
         Embedder.from_checkpoint(tmp_path / "plain.pt")
 
 
-def test_embed_demo_cache_is_keyed_by_checkpoint_and_files(tiny_ckpt: Path, bar_dataset: Path,
-                                                           tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_embed_demo_cache_is_keyed_by_checkpoint_and_files(
+    tiny_ckpt: Path, bar_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from foldlab.data import load_dataset
     from foldlab.embed import Embedder
 
@@ -293,8 +324,9 @@ def test_evaluate_on_known_progress_matches_hand_computation(bar_dataset: Path, 
 
     index = load_dataset(bar_dataset)
     out = tmp_path / "eval"
-    result = evaluate_index(_ruler_embedder(tmp_path), index, out,
-                            EvalOptions(max_step=3, probe_demos=3, progress_bar=False))
+    result = evaluate_index(
+        _ruler_embedder(tmp_path), index, out, EvalOptions(max_step=3, probe_demos=3, progress_bar=False)
+    )
     saved = json.loads((out / "metrics.json").read_text())
     preds = np.load(out / "predictions.npz")
     assert set(preds.files) == set(TEST_DEMOS)
@@ -352,8 +384,12 @@ def test_evaluate_without_labels_reports_voc_and_switches_the_rest_off(tmp_path:
     from foldlab.evaluate.harness import EvalOptions, evaluate_index
 
     data = write_bar_dataset(tmp_path / "unlabelled", labels=False)
-    result = evaluate_index(_ruler_embedder(tmp_path), load_dataset(data), tmp_path / "eval",
-                            EvalOptions(plots=False, progress_bar=False))
+    result = evaluate_index(
+        _ruler_embedder(tmp_path),
+        load_dataset(data),
+        tmp_path / "eval",
+        EvalOptions(plots=False, progress_bar=False),
+    )
     row = result["rows"]["nominal"]
     assert "voc" in row["method"] and "spearman" not in row["method"]
     assert row["verdict"]["status"] == "n/a"
@@ -364,8 +400,9 @@ def test_evaluate_without_labels_reports_voc_and_switches_the_rest_off(tmp_path:
 
 
 @needs_progress
-def test_evaluate_command_end_to_end_with_a_trained_checkpoint(tiny_ckpt: Path, bar_dataset: Path,
-                                                               tmp_path: Path, capsys) -> None:
+def test_evaluate_command_end_to_end_with_a_trained_checkpoint(
+    tiny_ckpt: Path, bar_dataset: Path, tmp_path: Path, capsys
+) -> None:
     import argparse
 
     from foldlab.commands import evaluate as cmd
@@ -373,8 +410,22 @@ def test_evaluate_command_end_to_end_with_a_trained_checkpoint(tiny_ckpt: Path, 
     parser = argparse.ArgumentParser()
     cmd.configure(parser)
     out = tmp_path / "eval"
-    args = parser.parse_args(["--ckpt", str(tiny_ckpt), "--data", str(bar_dataset), "--out", str(out),
-                              "--max-step", "3", "--probe-demos", "2", "--max-plots", "1"])
+    args = parser.parse_args(
+        [
+            "--ckpt",
+            str(tiny_ckpt),
+            "--data",
+            str(bar_dataset),
+            "--out",
+            str(out),
+            "--max-step",
+            "3",
+            "--probe-demos",
+            "2",
+            "--max-plots",
+            "1",
+        ]
+    )
     assert cmd.run(args) == 0
     printed = capsys.readouterr().out
     assert "| nominal |" in printed and "metrics.json" in printed
@@ -392,10 +443,20 @@ def test_evaluate_after_fit_scores_the_run_s_test_split(tiny_ckpt: Path, tmp_pat
         pytest.skip("the tiny run was trained in another session (its checkpoint came from the cache)")
     trainer, dm = _TRAINED["trainer"], _TRAINED["datamodule"]
     out = tmp_path / "after-fit"
-    result = evaluate_after_fit(trainer, dm, {"aligner": {"name": "progress_dtw", "max_step": 3},
-                                              "out": str(out), "plots": False, "probe_demos": 0})
+    result = evaluate_after_fit(
+        trainer,
+        dm,
+        {
+            "aligner": {"name": "progress_dtw", "max_step": 3},
+            "out": str(out),
+            "plots": False,
+            "probe_demos": 0,
+        },
+    )
     assert (out / "report.md").is_file() and (out / "metrics.json").is_file()
-    assert result["checkpoint"]["checkpoint"] == str(Path(trainer.checkpoint_callback.best_model_path).resolve())
+    assert result["checkpoint"]["checkpoint"] == str(
+        Path(trainer.checkpoint_callback.best_model_path).resolve()
+    )
     assert result["dataset"]["demos"] == len(TEST_DEMOS) and result["options"]["aligner"]["max_step"] == 3
 
 
@@ -428,6 +489,8 @@ def test_unknown_evaluation_option_is_a_clear_error() -> None:
     with pytest.raises(EvaluationError, match=r"max_steps not known; accepted: aligner, fusion, max_step"):
         EvalOptions.from_mapping({"max_steps": 3})
     assert EvalOptions.from_mapping({"max_step": 3, "fusion": None}).aligner_spec() == {
-        "name": "progress_dtw", "max_step": 3}
+        "name": "progress_dtw",
+        "max_step": 3,
+    }
     spec = EvalOptions(aligner={"class_path": "plugins.band.BandDTW"}, max_step=2).aligner_spec()
     assert spec == {"class_path": "plugins.band.BandDTW", "init_args": {"max_step": 2}}

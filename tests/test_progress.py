@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from foldlab.aligners import DTW, ProgressDTW
-from foldlab.progress import ProgressEstimator
 from foldlab.plugins import load_plugins
+from foldlab.progress import ProgressEstimator
 from foldlab.registry import ALIGNERS
 
 D = 8

@@ -44,7 +44,9 @@ class _WritesAFile:
         return (exec, (f"open({str(self.target)!r}, 'w').write('pwned')",))
 
 
-def test_a_checkpoint_whose_pickle_runs_code_is_refused_in_one_line(tmp_path: Path, monkeypatch, capsys) -> None:
+def test_a_checkpoint_whose_pickle_runs_code_is_refused_in_one_line(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
     from foldlab.commands import evaluate as cmd
     from foldlab.embed import CheckpointError, Embedder
 
@@ -61,7 +63,12 @@ def test_a_checkpoint_whose_pickle_runs_code_is_refused_in_one_line(tmp_path: Pa
     # The same through a command: exit status 2, one line on stderr, nothing written.
     parser = argparse.ArgumentParser()
     cmd.configure(parser)
-    assert cmd.run(parser.parse_args(["--ckpt", str(evil), "--data", str(tmp_path), "--out", str(tmp_path / "o")])) == 2
+    assert (
+        cmd.run(
+            parser.parse_args(["--ckpt", str(evil), "--data", str(tmp_path), "--out", str(tmp_path / "o")])
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "refused" in err and not planted.exists()
 
@@ -88,7 +95,9 @@ def test_session_scores_frames_demos_and_streams_alike(ckpt: Path, bar_data: Pat
     from foldlab.data import load_dataset, read_demo_frames
     from foldlab.session import ScoringOptions, open_session
 
-    session = open_session(ckpt, options=ScoringOptions(max_step=3), cache_dir=tmp_path / "c", progress_bar=False)
+    session = open_session(
+        ckpt, options=ScoringOptions(max_step=3), cache_dir=tmp_path / "c", progress_bar=False
+    )
     assert session.cameras == ["cam0", "cam1"] and [d.id for d in session.experts] == ["train_0", "train_1"]
     assert len(session.expert_embeddings) == 2 and session.expert_embeddings[0].shape[0] == 2
     demo = load_dataset(bar_data).demos["t_unfold"]
@@ -100,8 +109,14 @@ def test_session_scores_frames_demos_and_streams_alike(ckpt: Path, bar_data: Pat
     causal = session.estimator.score(session.embed(frames), mode="causal")
     np.testing.assert_allclose(live, causal, atol=1e-5)  # float32 embeddings of one image vs a batch
     # One camera named: the experts are cut to it.
-    one = open_session(ckpt, camera_names=["cam1"], streams=1, options=ScoringOptions(max_step=3),
-                       cache_dir=tmp_path / "c", progress_bar=False)
+    one = open_session(
+        ckpt,
+        camera_names=["cam1"],
+        streams=1,
+        options=ScoringOptions(max_step=3),
+        cache_dir=tmp_path / "c",
+        progress_bar=False,
+    )
     assert one.cameras == ["cam1"] and one.score_frames(frames[1:]).shape == (demo.num_frames,)
 
 
@@ -113,13 +128,16 @@ def test_scoring_options_record_and_reject_unknown_keys() -> None:
         ScoringOptions.from_mapping({"split": "test"})
     opts = EvalOptions(max_step=4, split="val")
     assert opts.scoring() == ScoringOptions(max_step=4)
-    assert opts.record()["aligner"] == {"name": "progress_dtw", "max_step": 4} and opts.record()["split"] == "val"
+    assert (
+        opts.record()["aligner"] == {"name": "progress_dtw", "max_step": 4}
+        and opts.record()["split"] == "val"
+    )
     assert issubclass(EvaluationError, SessionError)
 
 
 # ----------------------------------------------------------------------------------- plugins from Python
 
-PLUGIN = '''
+PLUGIN = """
 from foldlab.aligners.dtw import DTW
 from foldlab.backbones.small import small_cnn
 from foldlab.registry import ALIGNERS, BACKBONES
@@ -133,17 +151,23 @@ def session_test_cnn(pretrained=False, freeze=False, width=8):
 @ALIGNERS.register(name="session_test_dtw")
 class SessionTestDTW(DTW):
     pass
-'''
+"""
 
 
 @pytest.mark.slow
 @needs_progress
-def test_a_plugin_backbone_checkpoint_and_a_plugin_aligner_work_from_python(bar_data: Path, tmp_path: Path) -> None:
+def test_a_plugin_backbone_checkpoint_and_a_plugin_aligner_work_from_python(
+    bar_data: Path, tmp_path: Path
+) -> None:
     plugin = tmp_path / "my_plugins" / "session_test_plugin.py"
     plugin.parent.mkdir()
     plugin.write_text(PLUGIN)
-    env = {**os.environ, "FOLDLAB_PLUGINS": str(plugin), "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1",
-           "FOLDLAB_CACHE": str(tmp_path / "cache")}
+    env = {
+        **os.environ,
+        "FOLDLAB_PLUGINS": str(plugin),
+        "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1",
+        "FOLDLAB_CACHE": str(tmp_path / "cache"),
+    }
     train = textwrap.dedent(f"""
         import lightning as L, torch
         from foldlab.plugins import load_plugins
@@ -168,8 +192,9 @@ def test_a_plugin_backbone_checkpoint_and_a_plugin_aligner_work_from_python(bar_
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     for code in (train, score):
-        run = subprocess.run([sys.executable, "-c", code], cwd=elsewhere, env=env, capture_output=True, text=True,
-                             timeout=300)
+        run = subprocess.run(
+            [sys.executable, "-c", code], cwd=elsewhere, env=env, capture_output=True, text=True, timeout=300
+        )
         assert run.returncode == 0, run.stderr[-3000:]
     assert "SessionTestDTW (30,)" in run.stdout
 
@@ -210,7 +235,9 @@ def test_band_coverage_pools_labelled_frames() -> None:
 def test_estimator_details_carry_the_band(ckpt: Path, tmp_path: Path) -> None:
     from foldlab.session import ScoringOptions, open_session
 
-    session = open_session(ckpt, options=ScoringOptions(max_step=3), cache_dir=tmp_path / "c", progress_bar=False)
+    session = open_session(
+        ckpt, options=ScoringOptions(max_step=3), cache_dir=tmp_path / "c", progress_bar=False
+    )
     emb = session.embedder.embed_demo(session.index.demos["t_nominal_1"])
     d = session.estimator.score_details(emb)
     assert d.lower.shape == d.upper.shape == d.progress.shape
@@ -237,3 +264,25 @@ def test_every_tool_lists_every_registered_choice_and_shares_its_flags() -> None
                 assert name in text, (module.__name__, name)
         if module is not evaluate:
             assert {"--camera-names", "--fps"} <= flags, module
+
+
+@needs_progress
+def test_evaluation_reports_the_band_s_coverage_and_width(bar_data: Path, tmp_path: Path) -> None:
+    from test_evaluate import Ruler
+
+    from foldlab.data import load_dataset
+    from foldlab.embed import Embedder
+    from foldlab.evaluate.harness import EvalOptions, evaluate_index
+
+    embedder = Embedder(Ruler(), image_size=32, cache_dir=tmp_path / "cache")
+    options = EvalOptions(max_step=3, plots=False, probe_demos=0, cost_frames=5, progress_bar=False)
+    result = evaluate_index(embedder, load_dataset(bar_data), tmp_path / "eval", options)
+    band = result["band"]
+    assert band["level"] == 0.9 and band["z"] == pytest.approx(1.645, abs=1e-3)
+    for row in band["rows"].values():
+        assert 0.0 <= row["coverage"] <= 1.0 and row["width"] >= 0.0
+    inside = [r["band"]["coverage"] * r["frames"] for r in result["per_demo"]]
+    assert band["rows"]["all"]["coverage"] == pytest.approx(
+        sum(inside) / sum(r["frames"] for r in result["per_demo"])
+    )
+    assert "## Confidence band" in (tmp_path / "eval" / "report.md").read_text()

@@ -55,7 +55,9 @@ def test_ward_with_temporal_connectivity_recovers_the_segments() -> None:
     centres = rng.standard_normal((5, 16)) * 3
     # Segment 4 returns to segment 0's place: without the temporal connectivity they would merge.
     centres[4] = centres[0]
-    x = np.concatenate([c + 0.05 * rng.standard_normal((n, 16)) for c, n in zip(centres, lengths, strict=True)])
+    x = np.concatenate(
+        [c + 0.05 * rng.standard_normal((n, 16)) for c, n in zip(centres, lengths, strict=True)]
+    )
     labels = cluster_steps(x, 5)
     expected = np.repeat(np.arange(5), lengths)
     np.testing.assert_array_equal(labels, expected)  # contiguous, numbered in time order
@@ -85,13 +87,17 @@ def test_umap_projection_is_seeded_and_keeps_neighbours_close() -> None:
 
 
 @needs_progress
-def test_interpret_command_writes_projection_and_cluster_figures(ckpt: Path, bar_data: Path, tmp_path: Path,
-                                                                 capsys) -> None:
+def test_interpret_command_writes_projection_and_cluster_figures(
+    ckpt: Path, bar_data: Path, tmp_path: Path, capsys
+) -> None:
     from foldlab.commands import interpret as cmd
 
     out = tmp_path / "interp"
     # On a demo folder (PCA here: the UMAP path is tested above, and costs a numba compilation).
-    assert _run(cmd, [str(bar_data / "t_unfold"), "--ckpt", str(ckpt), "--out", str(out), "--projection", "pca"]) == 0
+    assert (
+        _run(cmd, [str(bar_data / "t_unfold"), "--ckpt", str(ckpt), "--out", str(out), "--projection", "pca"])
+        == 0
+    )
     for name in ("t_unfold_projection.png", "t_unfold_clusters.png"):
         assert cv2.imread(str(out / name)) is not None
     info = json.loads((out / "t_unfold_clusters.json").read_text())
@@ -120,14 +126,30 @@ def test_draw_progress_bar() -> None:
 
 
 @needs_progress
-def test_progress_command_on_a_demo_folder_and_on_videos(ckpt: Path, bar_data: Path, tmp_path: Path,
-                                                         capsys) -> None:
+def test_progress_command_on_a_demo_folder_and_on_videos(
+    ckpt: Path, bar_data: Path, tmp_path: Path, capsys
+) -> None:
     from foldlab.commands import progress as cmd
 
     out = tmp_path / "p"
     video = tmp_path / "annotated.mp4"
-    assert _run(cmd, [str(bar_data / "t_nominal_0"), "--ckpt", str(ckpt), "--out", str(out),
-                      "--video-out", str(video), "--max-step", "3"]) == 0
+    assert (
+        _run(
+            cmd,
+            [
+                str(bar_data / "t_nominal_0"),
+                "--ckpt",
+                str(ckpt),
+                "--out",
+                str(out),
+                "--video-out",
+                str(video),
+                "--max-step",
+                "3",
+            ],
+        )
+        == 0
+    )
     with open(out / "t_nominal_0_progress.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 30 and set(rows[0]) == {"frame", "time_s", "progress", "true_progress"}
@@ -142,8 +164,22 @@ def test_progress_command_on_a_demo_folder_and_on_videos(ckpt: Path, bar_data: P
     capsys.readouterr()
     # One video per camera, in training order, is the same recording.
     demo = bar_data / "t_nominal_0"
-    assert _run(cmd, [str(demo / "cam0.mp4"), str(demo / "cam1.mp4"), "--ckpt", str(ckpt), "--out", str(out),
-                      "--max-step", "3"]) == 0
+    assert (
+        _run(
+            cmd,
+            [
+                str(demo / "cam0.mp4"),
+                str(demo / "cam1.mp4"),
+                "--ckpt",
+                str(ckpt),
+                "--out",
+                str(out),
+                "--max-step",
+                "3",
+            ],
+        )
+        == 0
+    )
     with open(out / "cam0_cam1_progress.csv") as f:
         again = [float(r["progress"]) for r in csv.DictReader(f)]
     np.testing.assert_allclose(again, [float(r["progress"]) for r in rows], atol=1e-6)
@@ -177,15 +213,33 @@ def test_progress_command_bad_inputs(ckpt: Path, bar_data: Path, tmp_path: Path,
 
 
 @needs_progress
-def test_monitor_streams_a_10fps_video_with_a_latency_breakdown(ckpt: Path, bar_data: Path, tmp_path: Path,
-                                                               capsys) -> None:
+def test_monitor_streams_a_10fps_video_with_a_latency_breakdown(
+    ckpt: Path, bar_data: Path, tmp_path: Path, capsys
+) -> None:
     from foldlab.commands import monitor as cmd
 
     demo = bar_data / "t_unfold"
     summary = tmp_path / "summary.json"
     per_frame = tmp_path / "frames.csv"
-    assert _run(cmd, ["--ckpt", str(ckpt), "--source", str(demo / "cam0.mp4"), str(demo / "cam1.mp4"),
-                      "--csv", str(per_frame), "--json", str(summary), "--plot", str(tmp_path / "live.png")]) == 0
+    assert (
+        _run(
+            cmd,
+            [
+                "--ckpt",
+                str(ckpt),
+                "--source",
+                str(demo / "cam0.mp4"),
+                str(demo / "cam1.mp4"),
+                "--csv",
+                str(per_frame),
+                "--json",
+                str(summary),
+                "--plot",
+                str(tmp_path / "live.png"),
+            ],
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "frame    33" in printed and "embed" in printed and "align" in printed and "fuse" in printed
     info = json.loads(summary.read_text())
@@ -223,8 +277,19 @@ def test_monitor_bad_inputs(ckpt: Path, bar_data: Path, tmp_path: Path, capsys) 
     assert "1 video stream(s) given" in capsys.readouterr().err
     assert _run(cmd, ["--ckpt", str(ckpt), "--source", "97"]) == 2
     assert "camera 97: cannot be opened" in capsys.readouterr().err
-    assert _run(cmd, ["--ckpt", str(tmp_path / "gone.ckpt"), "--source", str(demo / "cam0.mp4"),
-                      str(demo / "cam1.mp4")]) == 2
+    assert (
+        _run(
+            cmd,
+            [
+                "--ckpt",
+                str(tmp_path / "gone.ckpt"),
+                "--source",
+                str(demo / "cam0.mp4"),
+                str(demo / "cam1.mp4"),
+            ],
+        )
+        == 2
+    )
     assert "gone.ckpt: checkpoint not found" in capsys.readouterr().err
 
 
@@ -240,7 +305,9 @@ def _ruler_reward(bar_data: Path, tmp_path: Path, **kwargs):
 
     index = load_dataset(bar_data)
     embedder = Embedder(Ruler(), SIZE, cache_dir=tmp_path / "cache")
-    estimator = build_estimator([embedder.embed_demo(d) for d in index.expert_demos()], EvalOptions(max_step=3))
+    estimator = build_estimator(
+        [embedder.embed_demo(d) for d in index.expert_demos()], EvalOptions(max_step=3)
+    )
     return ProgressReward(embedder=embedder, estimator=estimator, camera_names=list(CAMERAS), **kwargs)
 
 
@@ -310,7 +377,7 @@ def test_gymnasium_wrapper(bar_data: Path, tmp_path: Path) -> None:
     assert terminated and info["progress"] > 0.8 and total == pytest.approx(info["progress"] - 0.0, abs=0.1)
     added = ProgressRewardWrapper(BarEnv(), _ruler_reward(bar_data, tmp_path), combine="add", weight=10.0)
     added.reset()
-    _, r, *_ , info = added.step(1)
+    _, r, *_, info = added.step(1)
     assert r == pytest.approx(-1.0 + 10.0 * info["progress_reward"])
     from foldlab.errors import FoldlabError
 

@@ -46,7 +46,7 @@ def pooled_band(records: Sequence[Mapping[str, Any]]) -> dict[str, float | None]
 
 
 def band_summary(rows: Mapping[str, Mapping[str, Any]], level: float) -> dict[str, Any]:
-    """``metrics.json``'s ``band``: the nominal ``level``, its ``z``, every row's pooled coverage and width."""
+    """``metrics.json``'s ``band``: the nominal ``level``, its ``z``, each row's pooled coverage and width."""
     return {
         "level": level,
         "z": band_z(level),
