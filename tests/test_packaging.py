@@ -205,3 +205,28 @@ def test_wheel_installs_into_a_fresh_venv_and_trains_from_an_empty_folder(tmp_pa
     ckpts = empty / "runs" / "quickstart" / "checkpoints"
     assert (ckpts / "last.ckpt").is_file()
     assert "band_dtw" in (empty / "runs" / "quickstart" / "evaluation" / "metrics.json").read_text()
+
+
+def test_umap_is_optional_and_interpret_falls_back_to_pca(monkeypatch) -> None:
+    import numpy as np
+
+    from foldlab.tools.interpret import project
+
+    monkeypatch.setitem(sys.modules, "umap", None)  # as if umap-learn (the `interpret` extra) were missing
+    x = np.random.default_rng(0).normal(size=(20, 8))
+    with pytest.warns(UserWarning, match=r"umap-learn is not installed .*foldlab\[interpret\].*PCA"):
+        out = project(x, "umap")
+    np.testing.assert_allclose(out, project(x, "pca"))
+    text = (REPO / "pyproject.toml").read_text()
+    assert 'interpret = ["umap-learn' in text and '"umap-learn' not in text.split("[project.optional")[0]
+
+
+def test_dependency_bounds_cover_what_the_code_calls() -> None:
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+    deps = {re.split(r"[<>=\[ ]", d, maxsplit=1)[0]: d
+            for d in tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]}
+    assert "<" not in deps["torch"] and "<" not in deps["torchvision"]  # the machine's pip caps, not foldlab
+    assert "<3" in deps["lightning"] and "<5" in deps["jsonargparse"]
+    assert "optuna>=4.9" in deps["optuna"]  # RetryHeartbeatStaleTrialCallback (4.9), JournalFileBackend (4.0)
+    from optuna.storages import RetryHeartbeatStaleTrialCallback  # noqa: F401
+    from optuna.storages.journal import JournalFileBackend  # noqa: F401
