@@ -146,7 +146,7 @@ def _band_table(band: Mapping[str, Any]) -> list[str]:
     lines = [
         "## Confidence band",
         "",
-        f"The fused progress +- {band.get('z', '-')} scaled MADs of the candidates "
+        f"The fused progress +- {fmt(band.get('z'), 3)} scaled MADs of the candidates "
         f"the fusion kept (nominal level {fmt(band.get('level'), 2)}); coverage is the fraction of labelled "
         "test frames whose true progress lies inside the band.",
         "",
