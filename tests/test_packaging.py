@@ -124,6 +124,14 @@ def _site_packages(python: Path) -> str:
     return subprocess.check_output([str(python), "-c", code], text=True).strip()
 
 
+def _isolation_flags() -> list[str]:
+    """Build with this venv's setuptools where it can make wheels (fast, offline), else let pip fetch one."""
+    import importlib.util
+
+    can = importlib.util.find_spec("setuptools.command.bdist_wheel") or importlib.util.find_spec("wheel")
+    return ["--no-build-isolation"] if can else []  # setuptools < 70.1 needs the wheel package
+
+
 def _build_wheel(dest: Path) -> Path:
     # From a copy of the sources, so that the build's build/ and *.egg-info stay out of the checkout.
     src = dest / "src"
@@ -133,7 +141,7 @@ def _build_wheel(dest: Path) -> Path:
     for name in ("pyproject.toml", "setup.py", "README.md"):
         shutil.copy2(REPO / name, src / name)
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dest),
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", *_isolation_flags(), "-q", "-w", str(dest),
          str(src)],
         check=True, capture_output=True, text=True,
     )
