@@ -1,4 +1,4 @@
-"""Checkpoint housekeeping that Lightning's ``ModelCheckpoint`` leaves to the user, added to every foldlab run.
+"""Checkpoint housekeeping that Lightning's ``ModelCheckpoint`` leaves undone; added to every foldlab run.
 
 * **No orphan best checkpoint on resume.** ``last.ckpt`` at step 100 is written before that step's
   validation saves ``best-step=100.ckpt``, so a run killed later and resumed with ``--ckpt_path last``
@@ -8,7 +8,8 @@
 * **``last.ckpt`` at the end of training.** With ``every_n_train_steps: 100`` and ``save_last: true`` a run
   ending at step 250 kept ``last.ckpt`` at step 200; it is written again at the end.
 
-And :class:`EmbeddingWriter`, which ``foldlab predict`` adds: per-frame embeddings, one array per demo and camera.
+And :class:`EmbeddingWriter`, which ``foldlab predict`` adds: per-frame embeddings, one array per demo and
+camera.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
-import torch
 import numpy as np
+import torch
 from lightning.pytorch.callbacks import BasePredictionWriter, ModelCheckpoint
 
 from foldlab.atomic import atomic_save_npy
@@ -63,7 +64,9 @@ class CheckpointHousekeeping(L.Callback):
 
     def on_train_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         for cb in trainer.checkpoint_callbacks:
-            if isinstance(cb, ModelCheckpoint) and cb.save_last and cb._last_global_step_saved != trainer.global_step:
+            if not (isinstance(cb, ModelCheckpoint) and cb.save_last):
+                continue
+            if cb._last_global_step_saved != trainer.global_step:
                 cb._save_last_checkpoint(trainer, cb._monitor_candidates(trainer))
 
 

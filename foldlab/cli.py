@@ -25,8 +25,8 @@ LIGHTNING_HELP = {
     "fit": "train a TCN embedding (LightningCLI): foldlab fit --config configs/quickstart.yaml",
     "validate": "run validation of a checkpoint (LightningCLI)",
     "test": "triplet metrics of a checkpoint on the test split: foldlab test --config C --ckpt_path CKPT",
-    "predict": "per-frame embeddings, one <demo>/<camera>.npy each: foldlab predict --config C --ckpt_path CKPT "
-    "[--data.predict_split test] [--predict_out DIR]",
+    "predict": "per-frame embeddings, one <demo>/<camera>.npy each: foldlab predict --config C "
+    "--ckpt_path CKPT [--data.predict_split test] [--predict_out DIR]",
 }
 
 
@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one ``foldlab`` command; a user's mistake ends as one line ``foldlab CMD: error: ...``, status 2."""
+    """Run one ``foldlab`` command; a user's mistake ends as one line ``foldlab CMD: error: ...``, exit 2."""
     # OpenCV's ffmpeg logs its own line ("moov atom not found") on a bad video, which foldlab then names
     # itself: keep ffmpeg to fatal messages. Read when ffmpeg first opens a file, so set before any video use.
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "8")
@@ -100,7 +100,8 @@ def is_user_error(exc: BaseException) -> bool:
     if isinstance(exc, (FoldlabError, FileNotFoundError, argparse.ArgumentError)):
         return True  # jsonargparse's parse errors are argparse.ArgumentError
     # Lightning's own word for a bad configuration; looked up, not imported (`foldlab --help` stays fast).
-    misconfig = getattr(sys.modules.get("lightning.fabric.utilities.exceptions"), "MisconfigurationException", ())
+    lightning_errors = sys.modules.get("lightning.fabric.utilities.exceptions")
+    misconfig = getattr(lightning_errors, "MisconfigurationException", ())
     return bool(misconfig) and isinstance(exc, misconfig)
 
 

@@ -29,5 +29,6 @@ class WandbLogger(_LightningWandbLogger):
             offline = os.environ.get("WANDB_MODE", "offline") not in ("online", "run")
         os.makedirs(save_dir, exist_ok=True)
         super().__init__(
-            name=name, save_dir=save_dir, project=project, group=group, offline=offline, log_model=log_model, **kwargs
+            name=name, save_dir=save_dir, project=project, group=group, offline=offline, log_model=log_model,
+            **kwargs,
         )

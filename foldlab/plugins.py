@@ -59,7 +59,8 @@ def load_plugins(
     checkpoint: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     autoload: bool | None = None,
 ) -> list[PluginError]:
-    """Load plugins from ``paths``, ``FOLDLAB_PLUGINS``, a checkpoint's record, ``./plugins/`` and entry points.
+    """Load plugins from ``paths``, ``FOLDLAB_PLUGINS``, a checkpoint's record, ``./plugins/`` and entry
+    points.
 
     ``checkpoint`` is a checkpoint file or its loaded dict. ``autoload`` (default: on unless
     ``FOLDLAB_DISABLE_PLUGIN_AUTOLOAD`` is set) covers ``./plugins/`` and entry points; explicit paths,
@@ -87,12 +88,14 @@ def load_plugins(
 
 
 def plugin_in_traceback(exc: BaseException) -> tuple[str, str, int] | None:
-    """``(plugin name, file, line)`` of the innermost traceback frame that runs a loaded plugin's code, if any:
+    """``(plugin name, file, line)`` of the innermost traceback frame that runs a loaded plugin's code, if
+    any:
     an exception raised inside a plugin is the plugin author's to fix, and is reported as such."""
     tb, found = exc.__traceback__, None
     while tb is not None:
         file = tb.tb_frame.f_code.co_filename
-        name = _code.get(file) or next((n for root, n in _code.items() if file.startswith(root + os.sep)), None)
+        inside = (n for root, n in _code.items() if file.startswith(root + os.sep))  # a package plugin
+        name = _code.get(file) or next(inside, None)
         if name is not None:
             found = (name, file, tb.tb_lineno)
         tb = tb.tb_next
@@ -125,7 +128,7 @@ def checkpoint_plugins(checkpoint: str | os.PathLike[str] | Mapping[str, Any]) -
         try:
             import torch
 
-            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+            ckpt = torch.load(path, map_location="cpu", weights_only=True, mmap=True)  # tensors stay on disk
         except Exception:  # unreadable or untrusted: the checkpoint loader reports it, with its own rules
             return []
     if not isinstance(ckpt, Mapping):
@@ -150,7 +153,7 @@ def _walk(value: Any) -> Iterable[Any]:
 
 
 def _load_recorded(origin: Mapping[str, str]) -> None:
-    """A checkpoint's plugin: by module name where it imports from here, else by its file if it is still there."""
+    """A checkpoint's plugin: by module name where it imports from here, else by its file if it is there."""
     module, file = origin.get("module", ""), origin.get("file", "")
     if module in sys.modules or (file and Path(file).resolve().as_posix() in _loaded):
         return

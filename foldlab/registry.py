@@ -92,7 +92,8 @@ class Registry:
                     )
             source = old.source if old is not None and old.factory is None and not force else None
             source = source or (_current_source[-1] if _current_source else _source_of(module))
-            self._entries[key] = Entry(key, target, source, f"{module}.{getattr(target, '__qualname__', key)}")
+            where = f"{module}.{getattr(target, '__qualname__', key)}"
+            self._entries[key] = Entry(key, target, source, where)
             return target
 
         return add if obj is None else add(obj)
@@ -118,7 +119,8 @@ class Registry:
         close = difflib.get_close_matches(name, list(self._entries), n=3, cutoff=0.5)
         hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
         raise RegistryError(
-            f"{self.name}: {name!r} is not registered.{hint} Registered: {', '.join(self.list()) or '(none)'}. "
+            f"{self.name}: {name!r} is not registered.{hint} Registered: "
+            f"{', '.join(self.list()) or '(none)'}. "
             f"Looked in: built-ins, plugins loaded from {', '.join(LOOKED_IN) or '(none)'}; "
             f"a dotted class_path is imported directly."
         )
@@ -147,7 +149,7 @@ class Registry:
         return self._entries[name].source
 
     def list(self, include: str = "*", exclude: str | None = None) -> list[str]:
-        """Registered names matching the wildcard ``include`` and not ``exclude``, sorted (imports nothing)."""
+        """Names matching the wildcard ``include`` and not ``exclude``, sorted (imports nothing)."""
         names = sorted(n for n in self._entries if fnmatch.fnmatchcase(n, include))
         return [n for n in names if not (exclude and fnmatch.fnmatchcase(n, exclude))]
 
@@ -173,7 +175,8 @@ class Registry:
             factory, args = self.get(spec.pop("class_path")), dict(spec.pop("init_args", None) or {})
             if spec:
                 raise RegistryError(
-                    f"{self.name}: unexpected keys {sorted(spec)} beside class_path; put arguments under init_args"
+                    f"{self.name}: unexpected keys {sorted(spec)} beside class_path; put arguments under "
+                    "init_args"
                 )
         elif isinstance(spec, Mapping) and "name" in spec:
             spec = dict(spec)
@@ -192,7 +195,8 @@ class Registry:
             close = {k: difflib.get_close_matches(k, accepted, n=1) for k in unknown}
             hint = "".join(f" ({k!r}: did you mean {c[0]!r}?)" for k, c in close.items() if c)
             raise RegistryError(
-                f"{self.name}: {getattr(factory, '__name__', factory)!r} has no option {', '.join(map(repr, unknown))}"
+                f"{self.name}: {getattr(factory, '__name__', factory)!r} has no option "
+                f"{', '.join(map(repr, unknown))}"
                 f"{hint}; it accepts {', '.join(accepted) or 'no options'}"
             )
         return factory, args
@@ -284,8 +288,10 @@ BACKBONES = Registry("backbones", {
     "small_cnn": "foldlab.backbones.small", **dict.fromkeys(
         ("timm", "densenet121", "vgg16", "resnet18", "resnet50", "mobilenetv3_small"), _BACKBONES),
 })
-MINERS = Registry("miners", {"semi_hard": "foldlab.miners.semi_hard", "batch_hard": "foldlab.miners.batch_hard",
-                             "random": "foldlab.miners.random_miner"})
+MINERS = Registry("miners", {
+    "semi_hard": "foldlab.miners.semi_hard", "batch_hard": "foldlab.miners.batch_hard",
+    "random": "foldlab.miners.random_miner",
+})
 ALIGNERS = Registry("aligners", {"dtw": "foldlab.aligners.dtw", "open_end_dtw": "foldlab.aligners.dtw",
                                  "progress_dtw": "foldlab.aligners.progress_dtw"})
 FUSIONS = Registry("fusions", dict.fromkeys(("paper", "weighted", "mean", "median", "best"),

@@ -1,13 +1,16 @@
-"""Training runs through LightningCLI: `foldlab fit|validate|test|predict --config FILE` and `build_cli(dict)`.
+"""Training runs through LightningCLI: `foldlab fit|validate|test|predict --config FILE` and
+`build_cli(dict)`.
 
 Everything LightningCLI users know works unchanged (``--config``, ``--print_config``, ``--ckpt_path``,
-``class_path``/``init_args``, ``trainer.strategy: ddp``, ``trainer.devices``, ``trainer.num_nodes``). foldlab adds:
+``class_path``/``init_args``, ``trainer.strategy: ddp``, ``trainer.devices``, ``trainer.num_nodes``). foldlab
+adds:
 
 * a top-level ``plugins:`` list (plugin files or folders), imported *before* the config is parsed, so the
   registry names and short class names they define resolve;
 * ``data.image_size`` is linked to ``model.image_size``, so the checkpoint records the resolution it was
   trained at (evaluation embeds at the same size);
-* ``evaluate_after_fit: true`` scores the test split with the best checkpoint when ``fit`` ends (the quickstart).
+* ``evaluate_after_fit: true`` scores the test split with the best checkpoint when ``fit`` ends (the
+  quickstart).
 """
 
 from __future__ import annotations
@@ -65,7 +68,8 @@ def _cli_class() -> type:
                 "--predict_out",
                 type=str | None,
                 default=None,
-                help="predict: folder for <demo>/<camera>.npy embeddings (default: <trainer.default_root_dir>/"
+                help="predict: folder for <demo>/<camera>.npy embeddings (default: "
+                     "<trainer.default_root_dir>/"
                 "embeddings)",
             )
             parser.link_arguments("data.image_size", "model.image_size")
@@ -113,7 +117,7 @@ SPECIAL_CKPT_PATHS = ("last", "best", "hpc")
 
 
 def check_ckpt_path(value: Any) -> None:
-    """Refuse a ``--ckpt_path`` that is missing or not a whole checkpoint, naming the file (one-line error)."""
+    """Refuse a ``--ckpt_path`` that is missing or not a whole checkpoint, naming the file."""
     if value is None or str(value) in SPECIAL_CKPT_PATHS or str(value).startswith("registry"):
         return
     path = Path(str(value)).expanduser()

@@ -1,4 +1,5 @@
-"""Every bad input of issue 13 and DATA.md, for every command: one line, exit status 2, the file named, and the
+"""Every bad input of issue 13 and DATA.md, for every command: one line, exit status 2, the file named, and
+the
 input folder byte-identical afterwards.
 
 The commands run in-process through ``foldlab.cli.main`` (what the ``foldlab`` script calls), so the table
@@ -89,8 +90,16 @@ def empty_dataset(root: Path) -> str:
 
 
 DATASET_CASES: list[Callable[[Path], str]] = [
-    bad_video, empty_video, missing_camera, frame_count_mismatch, progress_wrong_length, progress_out_of_range,
-    unknown_expert, split_names_unknown_demo, demo_in_two_splits, empty_dataset,
+    bad_video,
+    empty_video,
+    missing_camera,
+    frame_count_mismatch,
+    progress_wrong_length,
+    progress_out_of_range,
+    unknown_expert,
+    split_names_unknown_demo,
+    demo_in_two_splits,
+    empty_dataset,
 ]
 
 
@@ -98,13 +107,41 @@ DATASET_CASES: list[Callable[[Path], str]] = [
 def fit_args(root: Path, out: Path) -> list[str]:
     """A fit of one step on a tiny model: it gets as far as the data before anything else."""
     return [
-        "fit", "--data.root", str(root), "--data.image_size", "32", "--data.demos_per_batch", "2",
-        "--data.steps_per_demo", "2", "--data.batches_per_epoch", "2", "--data.val_batches", "1",
-        "--data.split_fractions", "[0.5, 0.17, 0.33]", "--model.backbone", "{name: small_cnn, width: 4}",
-        "--model.fc_dim", "16", "--model.conv_channels", "[4, 4, 4, 4]", "--trainer.max_steps", "1",
-        "--trainer.logger", "false", "--trainer.enable_checkpointing", "false", "--trainer.accelerator", "cpu",
-        "--trainer.enable_progress_bar", "false", "--trainer.enable_model_summary", "false",
-        "--trainer.default_root_dir", str(out),
+        "fit",
+        "--data.root",
+        str(root),
+        "--data.image_size",
+        "32",
+        "--data.demos_per_batch",
+        "2",
+        "--data.steps_per_demo",
+        "2",
+        "--data.batches_per_epoch",
+        "2",
+        "--data.val_batches",
+        "1",
+        "--data.split_fractions",
+        "[0.5, 0.17, 0.33]",
+        "--model.backbone",
+        "{name: small_cnn, width: 4}",
+        "--model.fc_dim",
+        "16",
+        "--model.conv_channels",
+        "[4, 4, 4, 4]",
+        "--trainer.max_steps",
+        "1",
+        "--trainer.logger",
+        "false",
+        "--trainer.enable_checkpointing",
+        "false",
+        "--trainer.accelerator",
+        "cpu",
+        "--trainer.enable_progress_bar",
+        "false",
+        "--trainer.enable_model_summary",
+        "false",
+        "--trainer.default_root_dir",
+        str(out),
     ]
 
 
@@ -145,13 +182,29 @@ def ckpt(pristine: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     out = tmp_path_factory.mktemp("table-ckpt")
     L.seed_everything(0)
-    dm = FoldDataModule(root=str(pristine), image_size=32, demos_per_batch=2, steps_per_demo=2,
-                        batches_per_epoch=2, val_batches=1, split_fractions=(0.5, 0.17, 0.33))
-    model = TCNModule(backbone={"name": "small_cnn", "width": 4}, fc_dim=16, conv_channels=(4, 4, 4, 4),
-                      image_size=32)
-    trainer = L.Trainer(accelerator="cpu", max_steps=2, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
-                        limit_val_batches=0, default_root_dir=str(out))
+    dm = FoldDataModule(
+        root=str(pristine),
+        image_size=32,
+        demos_per_batch=2,
+        steps_per_demo=2,
+        batches_per_epoch=2,
+        val_batches=1,
+        split_fractions=(0.5, 0.17, 0.33),
+    )
+    model = TCNModule(
+        backbone={"name": "small_cnn", "width": 4}, fc_dim=16, conv_channels=(4, 4, 4, 4), image_size=32
+    )
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_steps=2,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+        limit_val_batches=0,
+        default_root_dir=str(out),
+    )
     trainer.fit(model, datamodule=dm)
     path = out / "tiny.ckpt"
     trainer.save_checkpoint(path)
@@ -185,8 +238,14 @@ def one_error_line(capfd: pytest.CaptureFixture[str], command: str) -> str:
 # ------------------------------------------------------------------------------- the table
 @pytest.mark.parametrize("case", DATASET_CASES, ids=lambda c: c.__name__)
 @pytest.mark.parametrize("command", ("fit", *TOOLS))
-def test_bad_dataset(command: str, case: Callable[[Path], str], pristine: Path, ckpt: Path, tmp_path: Path,
-                     capfd: pytest.CaptureFixture[str]) -> None:
+def test_bad_dataset(
+    command: str,
+    case: Callable[[Path], str],
+    pristine: Path,
+    ckpt: Path,
+    tmp_path: Path,
+    capfd: pytest.CaptureFixture[str],
+) -> None:
     root = tmp_path / "data"
     shutil.copytree(pristine, root)
     named = case(root)
@@ -215,7 +274,9 @@ FIT_CASES = {  # name: (extra arguments, what the line must name)
 
 
 @pytest.mark.parametrize("name", FIT_CASES)
-def test_bad_fit_options(name: str, pristine: Path, tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+def test_bad_fit_options(
+    name: str, pristine: Path, tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
     extra, named = FIT_CASES[name]
     root = tmp_path / "data"
     shutil.copytree(pristine, root)
@@ -226,10 +287,27 @@ def test_bad_fit_options(name: str, pristine: Path, tmp_path: Path, capfd: pytes
     assert tree_hash(root) == before
 
 
+@pytest.mark.parametrize("case", (bad_video, empty_dataset), ids=lambda c: c.__name__)
+@pytest.mark.parametrize("command", ("validate", "test", "predict"))
+def test_bad_dataset_in_the_other_lightning_commands(
+    command: str, case: Callable[[Path], str], pristine: Path, ckpt: Path, tmp_path: Path,
+    capfd: pytest.CaptureFixture[str]
+) -> None:
+    root = tmp_path / "data"
+    shutil.copytree(pristine, root)
+    named = case(root)
+    before = tree_hash(root)
+    capfd.readouterr()
+    assert main([command, *fit_args(root, tmp_path / "out")[1:], "--ckpt_path", str(ckpt)]) == 2
+    assert named in one_error_line(capfd, command)
+    assert tree_hash(root) == before
+
+
 @pytest.mark.parametrize("problem", ("missing", "truncated"))
 @pytest.mark.parametrize("command", ("fit", "validate", "test", "predict", *TOOLS))
-def test_bad_checkpoint(command: str, problem: str, pristine: Path, ckpt: Path, tmp_path: Path,
-                        capfd: pytest.CaptureFixture[str]) -> None:
+def test_bad_checkpoint(
+    command: str, problem: str, pristine: Path, ckpt: Path, tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
     root = tmp_path / "data"
     shutil.copytree(pristine, root)
     bad = tmp_path / "gone.ckpt" if problem == "missing" else _truncated(ckpt, tmp_path)
@@ -254,21 +332,45 @@ def test_print_config_catches_a_typo_inside_a_registry_spec(capfd: pytest.Captur
     assert "positivs" in line and "did you mean 'positives'" in line and "fallback" in line
 
 
-def test_an_exception_inside_a_plugin_names_the_plugin_and_its_file(ckpt: Path, make_dataset, tmp_path: Path,
-                                                                    capfd: pytest.CaptureFixture[str]) -> None:
+def test_an_exception_inside_a_plugin_names_the_plugin_and_its_file(
+    ckpt: Path, make_dataset, tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
     """Issue 13.2: the README's band_dtw copied under a new name, default band, a query longer than band
     frames past the expert: the plugin's ValueError is one line naming the plugin and its file."""
     plugin = tmp_path / "plugins" / "my_band_dtw.py"
     plugin.parent.mkdir()
-    plugin.write_text((REPO / "plugins" / "band_dtw.py").read_text()
-                      .replace('name="band_dtw"', 'name="my_band_dtw"').replace("BandDTW", "MyBandDTW"))
+    plugin.write_text(
+        (REPO / "plugins" / "band_dtw.py")
+        .read_text()
+        .replace('name="band_dtw"', 'name="my_band_dtw"')
+        .replace("BandDTW", "MyBandDTW")
+    )
     root = make_dataset(tmp_path / "data", num_frames=[20, 20, 20, 45, 45, 45])
-    (root / "splits.json").write_text(json.dumps(
-        {"train": ["demo_000", "demo_001"], "val": ["demo_002"], "test": ["demo_003", "demo_004", "demo_005"]}))
+    (root / "splits.json").write_text(
+        json.dumps(
+            {
+                "train": ["demo_000", "demo_001"],
+                "val": ["demo_002"],
+                "test": ["demo_003", "demo_004", "demo_005"],
+            }
+        )
+    )
     (root / "experts.txt").write_text("demo_000\n")
     capfd.readouterr()
-    argv = ["evaluate", "--ckpt", str(ckpt), "--data", str(root), "--out", str(tmp_path / "out"), "--no-plots",
-            "--probe-demos", "0", "--aligner", "my_band_dtw"]
+    argv = [
+        "evaluate",
+        "--ckpt",
+        str(ckpt),
+        "--data",
+        str(root),
+        "--out",
+        str(tmp_path / "out"),
+        "--no-plots",
+        "--probe-demos",
+        "0",
+        "--aligner",
+        "my_band_dtw",
+    ]
     from foldlab.plugins import load_plugins
 
     load_plugins([str(plugin)], autoload=False)  # what FOLDLAB_PLUGINS or ./plugins/ do from a shell
@@ -284,8 +386,15 @@ def test_one_line_from_a_fresh_process(pristine: Path, ckpt: Path, tmp_path: Pat
     named = bad_video(root)
     env = {**os.environ, "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1"}
     env.pop("OPENCV_FFMPEG_LOGLEVEL", None)
-    run = subprocess.run([sys.executable, "-m", "foldlab.cli", *tool_args("progress", root, ckpt, tmp_path, pristine)],
-                         cwd=tmp_path, env=env, capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "foldlab.cli", *tool_args("progress", root, ckpt, tmp_path, pristine)],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 2
     lines = run.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("foldlab progress: error: ") and named in lines[0], run.stderr
+    assert len(lines) == 1 and lines[0].startswith("foldlab progress: error: ") and named in lines[0], (
+        run.stderr
+    )

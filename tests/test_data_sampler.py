@@ -23,12 +23,31 @@ from foldlab.errors import FoldlabError
 EPS_S = 0.5  # the paper's smallest eps
 
 
-def loader_for(root: Path, *, demos: int = 3, steps: int = 4, batches: int = 3, seed: int = 0,
-               augment: bool = False, epoch: int = 0, rank: int | None = None, fixed: bool = False, size: int = 16):
+def loader_for(
+    root: Path,
+    *,
+    demos: int = 3,
+    steps: int = 4,
+    batches: int = 3,
+    seed: int = 0,
+    augment: bool = False,
+    epoch: int = 0,
+    rank: int | None = None,
+    fixed: bool = False,
+    size: int = 16,
+):
     index = load_dataset(root, fps=10)
     ids = index.splits["train"]
-    sampler = MultiViewBatchSampler({d: index.demos[d].num_frames for d in ids}, len(index.cameras), demos, steps,
-                                    batches, seed=seed, fixed=fixed, rank=rank)
+    sampler = MultiViewBatchSampler(
+        {d: index.demos[d].num_frames for d in ids},
+        len(index.cameras),
+        demos,
+        steps,
+        batches,
+        seed=seed,
+        fixed=fixed,
+        rank=rank,
+    )
     sampler.set_epoch(epoch)
     dataset = TimeContrastiveDataset(index, FrameCache(index, size), Augment(size) if augment else None)
     return index, make_loader(dataset, sampler)
@@ -57,7 +76,9 @@ def test_batch_contract(tiny_dataset: Path) -> None:
         np.testing.assert_array_equal((b["images"][i].permute(1, 2, 0) * 255).round().byte().numpy(), frame)
 
 
-def test_every_time_step_has_all_cameras_and_every_anchor_a_positive_and_a_negative(tiny_dataset: Path) -> None:
+def test_every_time_step_has_all_cameras_and_every_anchor_a_positive_and_a_negative(
+    tiny_dataset: Path,
+) -> None:
     index, loader = loader_for(tiny_dataset, demos=3, steps=4, batches=5)
     V = len(index.cameras)
     for b in loader:
@@ -73,8 +94,16 @@ def test_every_time_step_has_all_cameras_and_every_anchor_a_positive_and_a_negat
 
 
 def test_single_camera_steps_come_in_positive_pairs(tmp_path: Path) -> None:
-    root = write_tiny_dataset(tmp_path / "d", n_demos=4, cameras=("solo",), num_frames=12, size=16, ext="png",
-                              meta=False, progress=False)
+    root = write_tiny_dataset(
+        tmp_path / "d",
+        n_demos=4,
+        cameras=("solo",),
+        num_frames=12,
+        size=16,
+        ext="png",
+        meta=False,
+        progress=False,
+    )
     index, loader = loader_for(root, demos=2, steps=6, batches=4)
     for b in loader:
         assert b["images"].shape[0] == 2 * 6
@@ -174,32 +203,59 @@ class TinyModel(L.LightningModule):
         return self.net(batch["images"].mean(dim=(2, 3))).pow(2).mean()
 
     def validation_step(self, batch, batch_idx):
-        self.log("val_loss", self.net(batch["images"].mean(dim=(2, 3))).pow(2).mean(), batch_size=len(batch["demo"]))
+        self.log(
+            "val_loss",
+            self.net(batch["images"].mean(dim=(2, 3))).pow(2).mean(),
+            batch_size=len(batch["demo"]),
+        )
 
     def configure_optimizers(self):
         return torch.optim.SGD(self.parameters(), lr=0.01)
 
 
 def test_datamodule_with_a_trainer_writes_drawn_experts(tiny_dataset: Path, tmp_path: Path) -> None:
-    dm = FoldDataModule(root=str(tiny_dataset), image_size=16, demos_per_batch=2, steps_per_demo=3,
-                        batches_per_epoch=2, val_batches=1, cache_dir=str(tmp_path / "cache"))
+    dm = FoldDataModule(
+        root=str(tiny_dataset),
+        image_size=16,
+        demos_per_batch=2,
+        steps_per_demo=3,
+        batches_per_epoch=2,
+        val_batches=1,
+        cache_dir=str(tmp_path / "cache"),
+    )
     assert dm.hparams.image_size == 16 and dm.hparams.synthesize is None  # save_hyperparameters
     model = TinyModel()
-    trainer = L.Trainer(max_epochs=2, accelerator="cpu", devices=1, default_root_dir=str(tmp_path / "run"),
-                        logger=L.pytorch.loggers.CSVLogger(str(tmp_path / "run")), enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0)
+    trainer = L.Trainer(
+        max_epochs=2,
+        accelerator="cpu",
+        devices=1,
+        default_root_dir=str(tmp_path / "run"),
+        logger=L.pytorch.loggers.CSVLogger(str(tmp_path / "run")),
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+    )
     trainer.fit(model, datamodule=dm)
     assert dm.index is not None and dm.batch_size == 2 * 3 * 3
     assert len(model.seen) == 4 and model.seen[0].shape == (18,)
-    assert not torch.equal(torch.cat(model.seen[:2]), torch.cat(model.seen[2:]))  # set_epoch reached the sampler
+    assert not torch.equal(
+        torch.cat(model.seen[:2]), torch.cat(model.seen[2:])
+    )  # set_epoch reached the sampler
     experts = Path(trainer.log_dir) / "experts.txt"
     assert experts.exists() and dm.index.experts[0] in experts.read_text()
     assert (Path(trainer.log_dir) / "splits.json").exists()
 
 
 def test_datamodule_validation_is_fixed_and_not_augmented(tiny_dataset: Path) -> None:
-    dm = FoldDataModule(root=str(tiny_dataset), image_size=16, demos_per_batch=2, steps_per_demo=3,
-                        val_batches=2, augment=True)
+    dm = FoldDataModule(
+        root=str(tiny_dataset),
+        image_size=16,
+        demos_per_batch=2,
+        steps_per_demo=3,
+        val_batches=2,
+        augment=True,
+    )
     dm.setup("fit")
     a, b = list(dm.val_dataloader()), list(dm.val_dataloader())
     for x, y in zip(a, b, strict=True):
@@ -209,8 +265,15 @@ def test_datamodule_validation_is_fixed_and_not_augmented(tiny_dataset: Path) ->
 
 
 def test_worker_processes_give_the_same_batches(tiny_dataset: Path) -> None:
-    dm = FoldDataModule(root=str(tiny_dataset), image_size=16, demos_per_batch=2, steps_per_demo=3,
-                        batches_per_epoch=3, num_workers=1, augment=True)
+    dm = FoldDataModule(
+        root=str(tiny_dataset),
+        image_size=16,
+        demos_per_batch=2,
+        steps_per_demo=3,
+        batches_per_epoch=3,
+        num_workers=1,
+        augment=True,
+    )
     dm.setup("fit")
     in_workers = list(dm.train_dataloader())
     dm.hparams.num_workers = 0
@@ -225,7 +288,8 @@ def test_datamodule_missing_root(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
         FoldDataModule(root=str(tmp_path / "nothing")).setup()
     with pytest.raises(ValueError, match="synthesize"):
         FoldDataModule(root=str(tmp_path / "x"), synthesize="huge")
-    # The generator's contract: foldlab.data.synth.generate(root, preset=..., seed=...) -> Path, imported lazily.
+    # The generator's contract: foldlab.data.synth.generate(root, preset=..., seed=...) -> Path, imported
+    # lazily.
     calls = []
 
     def generate(root, preset="quick", seed=0, **kwargs):
@@ -291,24 +355,43 @@ class StopAt(L.Callback):
 
 
 @pytest.mark.parametrize("kill_at", [3, 6])  # mid-epoch 0, and mid-epoch 1 (4 batches per epoch)
-def test_resumed_fit_sees_the_batches_of_an_uninterrupted_one(tiny_dataset: Path, tmp_path: Path,
-                                                              kill_at: int) -> None:
+def test_resumed_fit_sees_the_batches_of_an_uninterrupted_one(
+    tiny_dataset: Path, tmp_path: Path, kill_at: int
+) -> None:
     from lightning.pytorch.callbacks import ModelCheckpoint
 
     def fit(run: str, callbacks=(), ckpt_path=None) -> TinyModel:
         L.seed_everything(0)
-        dm = FoldDataModule(root=str(tiny_dataset), image_size=16, demos_per_batch=2, steps_per_demo=3,
-                            batches_per_epoch=4, val_batches=1, augment=True)
+        dm = FoldDataModule(
+            root=str(tiny_dataset),
+            image_size=16,
+            demos_per_batch=2,
+            steps_per_demo=3,
+            batches_per_epoch=4,
+            val_batches=1,
+            augment=True,
+        )
         model = TinyModel()
-        trainer = L.Trainer(max_steps=9, accelerator="cpu", devices=1, default_root_dir=str(tmp_path / run),
-                            logger=False, enable_progress_bar=False, enable_model_summary=False,
-                            num_sanity_val_steps=0, val_check_interval=2, callbacks=list(callbacks))
+        trainer = L.Trainer(
+            max_steps=9,
+            accelerator="cpu",
+            devices=1,
+            default_root_dir=str(tmp_path / run),
+            logger=False,
+            enable_progress_bar=False,
+            enable_model_summary=False,
+            num_sanity_val_steps=0,
+            val_check_interval=2,
+            callbacks=list(callbacks),
+        )
         trainer.fit(model, datamodule=dm, ckpt_path=ckpt_path)
         assert trainer.global_step == 9
         return model
 
     straight = fit("straight")
-    every_step = ModelCheckpoint(dirpath=tmp_path / "ckpt", every_n_train_steps=1, save_last=True, save_top_k=0)
+    every_step = ModelCheckpoint(
+        dirpath=tmp_path / "ckpt", every_n_train_steps=1, save_last=True, save_top_k=0
+    )
     with pytest.raises(RuntimeError, match="killed"):
         fit("killed", [every_step, StopAt(kill_at)])
     resumed = fit("resumed", ckpt_path=str(tmp_path / "ckpt" / "last.ckpt"))
@@ -321,8 +404,14 @@ def test_resumed_fit_sees_the_batches_of_an_uninterrupted_one(tiny_dataset: Path
 
 def test_datamodule_augment_takes_augment_options(tiny_dataset: Path) -> None:
     def first_batch(augment) -> dict:
-        dm = FoldDataModule(root=str(tiny_dataset), image_size=16, demos_per_batch=2, steps_per_demo=3,
-                            batches_per_epoch=1, augment=augment)
+        dm = FoldDataModule(
+            root=str(tiny_dataset),
+            image_size=16,
+            demos_per_batch=2,
+            steps_per_demo=3,
+            batches_per_epoch=1,
+            augment=augment,
+        )
         dm.setup("fit")
         return next(iter(dm.train_dataloader()))
 

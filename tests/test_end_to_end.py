@@ -38,11 +38,27 @@ def _config(tmp: Path, data: Path, **over) -> Path:
     )
     every = over.pop("every_n_train_steps", 3)
     cfg["trainer"]["callbacks"][0]["init_args"]["dirpath"] = str(runs / "checkpoints")
-    cfg["trainer"]["callbacks"][1]["init_args"].update(dirpath=str(runs / "checkpoints"), every_n_train_steps=every)
-    cfg["data"].update(root=str(data), synthesize=None, image_size=32, demos_per_batch=2, steps_per_demo=4,
-                       batches_per_epoch=50, val_batches=2, split_fractions=[0.5, 0.17, 0.33])
+    cfg["trainer"]["callbacks"][1]["init_args"].update(
+        dirpath=str(runs / "checkpoints"), every_n_train_steps=every
+    )
+    cfg["data"].update(
+        root=str(data),
+        synthesize=None,
+        image_size=32,
+        demos_per_batch=2,
+        steps_per_demo=4,
+        batches_per_epoch=50,
+        val_batches=2,
+        split_fractions=[0.5, 0.17, 0.33],
+    )
     cfg["model"].update(fc_dim=64, conv_channels=[16, 16, 16, 16])
-    cfg["evaluate_args"] = {**cfg["evaluate_args"], "probe_demos": 2, "pairs": 4, "cost_frames": 5, "plots": False}
+    cfg["evaluate_args"] = {
+        **cfg["evaluate_args"],
+        "probe_demos": 2,
+        "pairs": 4,
+        "cost_frames": 5,
+        "plots": False,
+    }
     for key, value in over.items():
         cfg[key] = value
     path = tmp / "config.yaml"
@@ -52,8 +68,9 @@ def _config(tmp: Path, data: Path, **over) -> Path:
 
 def _foldlab(*args: str, cwd: Path = REPO, **kw) -> subprocess.CompletedProcess:
     env = {**os.environ, "WANDB_MODE": "offline", "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1"}
-    return subprocess.run([sys.executable, "-m", "foldlab.cli", *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "foldlab.cli", *args], cwd=cwd, env=env, capture_output=True, text=True, **kw
+    )
 
 
 def test_fit_trains_checkpoints_and_evaluates(tmp_path, tiny_dataset):
@@ -75,12 +92,23 @@ def test_fit_trains_checkpoints_and_evaluates(tmp_path, tiny_dataset):
 
 
 def test_killed_fit_resumes_from_last_checkpoint(tmp_path, tiny_dataset):
-    config = _config(tmp_path, tiny_dataset, max_steps=40, val_check_interval=20, every_n_train_steps=2,
-                     evaluate_after_fit=False)
+    config = _config(
+        tmp_path,
+        tiny_dataset,
+        max_steps=40,
+        val_check_interval=20,
+        every_n_train_steps=2,
+        evaluate_after_fit=False,
+    )
     last = tmp_path / "runs" / "checkpoints" / "last.ckpt"
     env = {**os.environ, "WANDB_MODE": "offline", "FOLDLAB_DISABLE_PLUGIN_AUTOLOAD": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "foldlab.cli", "fit", "--config", str(config)], cwd=REPO,
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "foldlab.cli", "fit", "--config", str(config)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and proc.poll() is None:
@@ -107,8 +135,9 @@ def test_killed_fit_resumes_from_last_checkpoint(tmp_path, tiny_dataset):
 
 def test_plugins_named_in_config_resolve_by_name_and_class_path(tmp_path, tiny_dataset):
     plugin = tmp_path / "my_plugins.py"
-    plugin.write_text(textwrap.dedent(
-        """
+    plugin.write_text(
+        textwrap.dedent(
+            """
         from foldlab.registry import ALIGNERS, MINERS
         from foldlab.aligners.progress_dtw import ProgressDTW
         from foldlab.miners.semi_hard import SemiHardMiner
@@ -121,11 +150,20 @@ def test_plugins_named_in_config_resolve_by_name_and_class_path(tmp_path, tiny_d
         class LoudMiner(SemiHardMiner):
             '''Reached through a class_path only.'''
         """
-    ))
+        )
+    )
     config = _config(
-        tmp_path, tiny_dataset, max_steps=3, plugins=[str(plugin)],
-        evaluate_args={"aligner": {"name": "narrow_progress_dtw"}, "probe_demos": 2, "pairs": 4,
-                       "cost_frames": 5, "plots": False},
+        tmp_path,
+        tiny_dataset,
+        max_steps=3,
+        plugins=[str(plugin)],
+        evaluate_args={
+            "aligner": {"name": "narrow_progress_dtw"},
+            "probe_demos": 2,
+            "pairs": 4,
+            "cost_frames": 5,
+            "plots": False,
+        },
     )
     cfg = yaml.safe_load(config.read_text())
     # The same file reached by a class_path (from the working directory, as LightningCLI users write it).
@@ -182,12 +220,19 @@ TOOLS_SCRIPT = textwrap.dedent(
 
 def test_plugin_backbone_checkpoint_runs_every_tool_from_another_folder(tmp_path, tiny_dataset):
     """Issue 12: a checkpoint trained with a plugin backbone works in evaluate, progress and monitor, run
-    from a folder without the plugin, with FOLDLAB_PLUGINS pointing at it (they used to say 'not registered')."""
+    from a folder without the plugin, with FOLDLAB_PLUGINS pointing at it (they used to say 'not
+    registered')."""
     plugin = tmp_path / "plugin_home" / "my_backbone.py"
     plugin.parent.mkdir()
     plugin.write_text(PLUGIN_BACKBONE)
-    config = _config(tmp_path, tiny_dataset, max_steps=2, val_check_interval=2, evaluate_after_fit=False,
-                     plugins=[str(plugin)])
+    config = _config(
+        tmp_path,
+        tiny_dataset,
+        max_steps=2,
+        val_check_interval=2,
+        evaluate_after_fit=False,
+        plugins=[str(plugin)],
+    )
     cfg = yaml.safe_load(config.read_text())
     cfg["model"]["backbone"] = {"name": "plugin_cnn", "width": 8}
     cfg["trainer"]["logger"] = False
@@ -202,8 +247,13 @@ def test_plugin_backbone_checkpoint_runs_every_tool_from_another_folder(tmp_path
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     env = {**os.environ, "WANDB_MODE": "offline", "FOLDLAB_PLUGINS": str(plugin)}
-    tools = subprocess.run([sys.executable, "-c", TOOLS_SCRIPT, str(ckpt), str(tiny_dataset), str(elsewhere)],
-                           cwd=elsewhere, env=env, capture_output=True, text=True)
+    tools = subprocess.run(
+        [sys.executable, "-c", TOOLS_SCRIPT, str(ckpt), str(tiny_dataset), str(elsewhere)],
+        cwd=elsewhere,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert tools.returncode == 0, tools.stderr[-3000:]
     for command in ("evaluate", "progress", "monitor"):
         assert f"EXIT {command} 0" in tools.stdout, tools.stderr[-3000:]
@@ -231,8 +281,14 @@ def test_resume_leaves_one_best_checkpoint_and_writes_last_at_the_end(tmp_path, 
     last.ckpt at the final step 5 (every_n_train_steps=2 alone would leave it at step 4)."""
     from foldlab.cli import main
 
-    config = _config(tmp_path, tiny_dataset, max_steps=5, val_check_interval=2, every_n_train_steps=2,
-                     evaluate_after_fit=False)
+    config = _config(
+        tmp_path,
+        tiny_dataset,
+        max_steps=5,
+        val_check_interval=2,
+        every_n_train_steps=2,
+        evaluate_after_fit=False,
+    )
     cfg = yaml.safe_load(config.read_text())
     cfg["trainer"]["logger"] = False
     cfg["trainer"]["callbacks"][0]["init_args"].update(monitor="val/loss", mode="min")
@@ -262,23 +318,44 @@ def test_foldlab_test_and_predict_on_a_checkpoint(tmp_path, tiny_dataset, capsys
     assert main(["fit", "--config", str(config)]) == 0
     ckpt = tmp_path / "runs" / "checkpoints" / "last.ckpt"
     capsys.readouterr()
+    assert main(["validate", "--config", str(config), "--ckpt_path", str(ckpt)]) == 0
+    assert "val/frac_pos_closer" in capsys.readouterr().out
     assert main(["test", "--config", str(config), "--ckpt_path", str(ckpt)]) == 0
     printed = capsys.readouterr().out
     for name in ("test/loss", "test/frac_pos_closer", "test/semi_hard_triplets"):
         assert name in printed, printed
 
     out = tmp_path / "embeddings"
-    assert main(["predict", "--config", str(config), "--ckpt_path", str(ckpt), "--predict_out", str(out)]) == 0
+    assert (
+        main(["predict", "--config", str(config), "--ckpt_path", str(ckpt), "--predict_out", str(out)]) == 0
+    )
     files = sorted(out.rglob("*.npy"))
     assert len(files) == 6 * 3  # every demo of the folder, every camera
     arrays = {f.relative_to(out).as_posix(): np.load(f) for f in files}
-    assert all(a.shape == (20, 32) and a.dtype == np.float32 and np.isfinite(a).all() for a in arrays.values())
+    assert all(
+        a.shape == (20, 32) and a.dtype == np.float32 and np.isfinite(a).all() for a in arrays.values()
+    )
     assert not np.allclose(arrays["demo_000/cam0.npy"][0], arrays["demo_000/cam0.npy"][-1])
 
     split_out = tmp_path / "test-split"
-    assert main(["predict", "--config", str(config), "--ckpt_path", str(ckpt), "--predict_out", str(split_out),
-                 "--data.predict_split", "test"]) == 0
+    assert (
+        main(
+            [
+                "predict",
+                "--config",
+                str(config),
+                "--ckpt_path",
+                str(ckpt),
+                "--predict_out",
+                str(split_out),
+                "--data.predict_split",
+                "test",
+            ]
+        )
+        == 0
+    )
     written = sorted(f.parent.name for f in split_out.rglob("cam0.npy"))
     assert 0 < len(written) < 6
-    np.testing.assert_allclose(np.load(split_out / written[0] / "cam0.npy"), arrays[f"{written[0]}/cam0.npy"],
-                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        np.load(split_out / written[0] / "cam0.npy"), arrays[f"{written[0]}/cam0.npy"], rtol=1e-5, atol=1e-6
+    )

@@ -17,7 +17,10 @@ def test_structure_matches_fig5() -> None:
     linears = [m for m in head.modules() if isinstance(m, nn.Linear)]
     assert len(convs) == 4 and all(c.kernel_size == (3, 3) and c.stride == (1, 1) for c in convs)
     assert convs[0].in_channels == 512
-    assert [(f.in_features, f.out_features) for f in linears] == [(2 * convs[-1].out_channels, 2048), (2048, 32)]
+    assert [(f.in_features, f.out_features) for f in linears] == [
+        (2 * convs[-1].out_channels, 2048),
+        (2048, 32),
+    ]
     assert all(p.requires_grad for p in head.parameters())
 
 
@@ -80,7 +83,9 @@ def test_bad_arguments_are_clear_errors() -> None:
         EmbeddingHead(16, embedding_dim=0)
     with pytest.raises(ValueError, match="temperature must be > 0"):
         SpatialSoftArgmax(temperature=0.0)
-    with pytest.raises(ValueError, match=r"pooling must be one of \('soft_argmax', 'soft_argmax\+mean'\); got 'max'"):
+    with pytest.raises(
+        ValueError, match=r"pooling must be one of \('soft_argmax', 'soft_argmax\+mean'\); got 'max'"
+    ):
         EmbeddingHead(16, pooling="max")
 
 
@@ -88,7 +93,9 @@ def test_mean_pooling_sees_what_the_coordinates_cannot() -> None:
     """Flat maps of any level have their soft-argmax in the centre; only the mean tells them apart."""
     torch.manual_seed(0)
     paper = EmbeddingHead(4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4))
-    both = EmbeddingHead(4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4), pooling="soft_argmax+mean")
+    both = EmbeddingHead(
+        4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4), pooling="soft_argmax+mean"
+    )
     assert both.fc1.in_features == 3 * 4 and paper.fc1.in_features == 2 * 4
     dim, bright = torch.full((1, 4, 6, 6), 0.5), torch.full((1, 4, 6, 6), 3.0)
     torch.testing.assert_close(paper.pool(dim), paper.pool(bright))

@@ -18,10 +18,18 @@ from foldlab.registry import MINERS
 
 def ref_sets(demo: list[int], time: list[float], eps: float) -> tuple[list[list[int]], list[list[int]]]:
     n = len(demo)
-    pos = [[j for j in range(n) if j != a and demo[j] == demo[a] and abs(time[j] - time[a]) <= eps + TIME_TOLERANCE]
-           for a in range(n)]
-    neg = [[j for j in range(n) if demo[j] == demo[a] and abs(time[j] - time[a]) > eps + TIME_TOLERANCE]
-           for a in range(n)]
+    pos = [
+        [
+            j
+            for j in range(n)
+            if j != a and demo[j] == demo[a] and abs(time[j] - time[a]) <= eps + TIME_TOLERANCE
+        ]
+        for a in range(n)
+    ]
+    neg = [
+        [j for j in range(n) if demo[j] == demo[a] and abs(time[j] - time[a]) > eps + TIME_TOLERANCE]
+        for a in range(n)
+    ]
     return pos, neg
 
 
@@ -42,7 +50,7 @@ def ref_semi_hard(d, pos, neg, margin, difficulty=0.0, fallback="skip", positive
     for a in range(len(d)):
         if not pos[a] or not neg[a]:
             continue
-        for p in (sorted(pos[a]) if positives == "all" else [ref_hardest_pos(d, a, pos[a])]):
+        for p in sorted(pos[a]) if positives == "all" else [ref_hardest_pos(d, a, pos[a])]:
             dap = d[a][p]
             window = [n for n in neg[a] if dap - difficulty * margin < d[a][n] < dap + margin]
             if window:
@@ -53,8 +61,11 @@ def ref_semi_hard(d, pos, neg, margin, difficulty=0.0, fallback="skip", positive
 
 
 def ref_batch_hard(d, pos, neg):
-    return [(a, ref_hardest_pos(d, a, pos[a]), ref_nearest(d, a, neg[a]))
-            for a in range(len(d)) if pos[a] and neg[a]]
+    return [
+        (a, ref_hardest_pos(d, a, pos[a]), ref_nearest(d, a, neg[a]))
+        for a in range(len(d))
+        if pos[a] and neg[a]
+    ]
 
 
 def ref_metrics(d, pos, neg, margin):
@@ -66,7 +77,11 @@ def ref_metrics(d, pos, neg, margin):
         dap = d[a][ref_hardest_pos(d, a, pos[a])]
         semi += sum(dap < d[a][n] < dap + margin for n in neg[a])
         closer += dap < min(d[a][n] for n in neg[a])
-    return {"semi_hard_triplets": semi, "frac_pos_closer": closer / valid if valid else 0.0, "num_anchors": valid}
+    return {
+        "semi_hard_triplets": semi,
+        "frac_pos_closer": closer / valid if valid else 0.0,
+        "num_anchors": valid,
+    }
 
 
 def as_list(t) -> list[tuple[int, int, int]]:
@@ -129,7 +144,9 @@ def test_semi_hard_all_positives_matches_brute_force(seed: int) -> None:
         got = miner.mine(emb, demo, time, eps=1.0, margin=2.0)
         assert as_list(got) == ref_semi_hard(d, pos, neg, 2.0, difficulty, fallback, positives="all")
         # the metrics do not depend on which triplets are mined
-        assert got.metrics["frac_pos_closer"].item() == pytest.approx(ref_metrics(d, pos, neg, 2.0)["frac_pos_closer"])
+        assert got.metrics["frac_pos_closer"].item() == pytest.approx(
+            ref_metrics(d, pos, neg, 2.0)["frac_pos_closer"]
+        )
 
 
 @pytest.mark.parametrize("seed", CASES[:30])
@@ -139,11 +156,14 @@ def test_batch_hard_matches_brute_force(seed: int) -> None:
     pos, neg = ref_sets(demo.tolist(), time.tolist(), 1.0)
     got = BatchHardMiner().mine(emb, demo, time, eps=1.0, margin=2.0)
     assert as_list(got) == ref_batch_hard(d, pos, neg)
-    assert got.metrics["frac_pos_closer"].item() == pytest.approx(ref_metrics(d, pos, neg, 2.0)["frac_pos_closer"])
+    assert got.metrics["frac_pos_closer"].item() == pytest.approx(
+        ref_metrics(d, pos, neg, 2.0)["frac_pos_closer"]
+    )
 
 
 def test_real_valued_embeddings_match_reference() -> None:
-    # Beyond integer cases: random float embeddings, one larger batch, reference on the same float32 distances.
+    # Beyond integer cases: random float embeddings, one larger batch, reference on the same float32
+    # distances.
     g = torch.Generator().manual_seed(7)
     demo = torch.arange(48) // 16
     time = (torch.arange(48) % 16 // 2).float() * 0.4
@@ -182,8 +202,10 @@ def test_semi_hard_skips_or_falls_back_when_no_semi_hard_negative() -> None:
     emb, demo, time = line_batch([0.0, 1.0, 0.5, 4.0], [0, 0.5, 5, 5])
     skip = {a: (p, n) for a, p, n in as_list(SemiHardMiner().mine(emb, demo, time, eps=1.0, margin=0.5))}
     assert 0 not in skip
-    hard = {a: (p, n) for a, p, n in as_list(SemiHardMiner(fallback="hardest").mine(emb, demo, time, eps=1.0,
-                                                                                     margin=0.5))}
+    hard = {
+        a: (p, n)
+        for a, p, n in as_list(SemiHardMiner(fallback="hardest").mine(emb, demo, time, eps=1.0, margin=0.5))
+    }
     assert hard[0] == (1, 2)  # the nearest negative
 
 
@@ -233,7 +255,9 @@ def test_random_miner_draws_valid_triplets_reproducibly() -> None:
     demo0 = torch.zeros(10, dtype=torch.long)
     t0 = torch.arange(10).float()
     miner = RandomMiner(seed=0)
-    seen = {miner.mine(torch.randn(10, 4), demo0, t0, eps=1.0, margin=0.2).negative[0].item() for _ in range(30)}
+    seen = {
+        miner.mine(torch.randn(10, 4), demo0, t0, eps=1.0, margin=0.2).negative[0].item() for _ in range(30)
+    }
     assert len(seen) > 3
 
 
@@ -252,8 +276,9 @@ def test_curriculum_schedule() -> None:
     k = SemiHardMiner(schedule="constant", difficulty_start=0.3)
     k.set_progress(1.0)
     assert k.difficulty == 0.3
-    assert m.mine(torch.randn(4, 2), torch.zeros(4, dtype=torch.long), torch.arange(4.0), eps=1.0,
-                  margin=0.2).metrics["difficulty"].item() == pytest.approx(0.5)
+    assert m.mine(
+        torch.randn(4, 2), torch.zeros(4, dtype=torch.long), torch.arange(4.0), eps=1.0, margin=0.2
+    ).metrics["difficulty"].item() == pytest.approx(0.5)
 
 
 def test_curriculum_admits_harder_negatives_later() -> None:
@@ -302,8 +327,9 @@ def test_miners_are_registered_and_built_from_specs() -> None:
 
 def test_mining_returns_int64_indices_without_gradients() -> None:
     emb = torch.randn(12, 4, requires_grad=True)
-    got = SemiHardMiner(fallback="hardest").mine(emb, torch.zeros(12, dtype=torch.long), torch.arange(12.0),
-                                                 eps=2.0, margin=0.2)
+    got = SemiHardMiner(fallback="hardest").mine(
+        emb, torch.zeros(12, dtype=torch.long), torch.arange(12.0), eps=2.0, margin=0.2
+    )
     assert got.anchor.dtype == torch.int64 and not got.metrics["frac_pos_closer"].requires_grad
 
 
@@ -344,12 +370,24 @@ def test_plugin_miner_from_a_file_trains(tmp_path) -> None:
     g = torch.Generator().manual_seed(0)
     images = torch.rand(16, 3, 32, 32, generator=g)
     batch = {"images": images, "demo": torch.arange(16) // 8, "time": (torch.arange(16) % 8).float()}
-    model = TCNModule(miner=name, image_size=32, fc_dim=64, conv_channels=(8, 8, 8, 8),
-                      backbone={"name": "small_cnn", "width": 4}, eps_seconds=1.0)
+    model = TCNModule(
+        miner=name,
+        image_size=32,
+        fc_dim=64,
+        conv_channels=(8, 8, 8, 8),
+        backbone={"name": "small_cnn", "width": 4},
+        eps_seconds=1.0,
+    )
     before = [p.detach().clone() for p in model.parameters()]
     loader = torch.utils.data.DataLoader([batch, batch], batch_size=None)
-    trainer = L.Trainer(max_steps=2, accelerator="cpu", logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False)
+    trainer = L.Trainer(
+        max_steps=2,
+        accelerator="cpu",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
     trainer.fit(model, loader)
     assert cls.calls >= 2 and trainer.global_step == 2
     assert any(not torch.equal(b, p) for b, p in zip(before, model.parameters(), strict=True))

@@ -196,7 +196,8 @@ def test_the_static_table_of_built_ins_matches_what_the_modules_register():
 def test_foldlab_registry_lists_names_without_importing_torch(tmp_path):
     script = "import sys; from foldlab.cli import main; main(['registry']); print('torch' in sys.modules)"
     env = {**os.environ, "FOLDLAB_PLUGINS": ""}
-    out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, check=True
+    ).stdout
     assert "semi_hard" in out and "densenet121" in out and "progress_dtw" in out
     assert out.strip().endswith("False")

@@ -53,15 +53,21 @@ def make_batches(n: int, seed: int, demos: int = 6, per_batch: int = 2, steps: i
                     frame.append(f)
                     camera.append(v)
                     time.append(f / FPS)
-        batches.append({
-            "images": torch.stack(images), "demo": torch.tensor(demo), "time": torch.tensor(time),
-            "frame": torch.tensor(frame), "camera": torch.tensor(camera),
-        })
+        batches.append(
+            {
+                "images": torch.stack(images),
+                "demo": torch.tensor(demo),
+                "time": torch.tensor(time),
+                "frame": torch.tensor(frame),
+                "camera": torch.tensor(camera),
+            }
+        )
     return batches
 
 
 class IterBatches(torch.utils.data.IterableDataset):
     """Batches with no length: the training length is unknown."""
+
     def __init__(self, batches: list[dict]) -> None:
         self.batches = batches
 
@@ -74,8 +80,15 @@ def loader(batches) -> torch.utils.data.DataLoader:
 
 
 def trainer(**kwargs) -> L.Trainer:
-    defaults = {"accelerator": "cpu", "devices": 1, "logger": False, "enable_checkpointing": False,
-                "enable_progress_bar": False, "enable_model_summary": False, "num_sanity_val_steps": 0}
+    defaults = {
+        "accelerator": "cpu",
+        "devices": 1,
+        "logger": False,
+        "enable_checkpointing": False,
+        "enable_progress_bar": False,
+        "enable_model_summary": False,
+        "num_sanity_val_steps": 0,
+    }
     defaults.update(kwargs)
     return L.Trainer(**defaults)
 
@@ -93,7 +106,8 @@ def test_training_improves_the_validation_metrics(data) -> None:
     t.fit(model, loader(data["train"]), loader(data["val"]))
     logged = dict(t.callback_metrics)
     after = t.validate(model, loader(data["val"]), verbose=False)[0]
-    # Seeded on CPU with one thread, so these are stable; seen: loss 0.18 -> 0.09, frac_pos_closer 0.0 -> 0.77.
+    # Seeded on CPU with one thread, so these are stable; seen: loss 0.18 -> 0.09, frac_pos_closer 0.0 ->
+    # 0.77.
     assert after["val/loss"] < 0.8 * before["val/loss"], (before, after)
     assert after["val/frac_pos_closer"] > before["val/frac_pos_closer"] + 0.4, (before, after)
     assert after["val/frac_pos_closer"] >= 0.6, after
@@ -145,10 +159,13 @@ def test_cosine_schedule_warms_up_then_decays_to_zero(data) -> None:
     assert constant.lrs == [TINY["lr"]] * 3  # the paper's constant rate stays the default
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"lr_schedule": "step"}, r"lr_schedule must be one of \('constant', 'cosine'\); got 'step'"),
-    ({"lr_warmup": 1.0}, r"lr_warmup must be a fraction of training in \[0, 1\); got 1.0"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"lr_schedule": "step"}, r"lr_schedule must be one of \('constant', 'cosine'\); got 'step'"),
+        ({"lr_warmup": 1.0}, r"lr_warmup must be a fraction of training in \[0, 1\); got 1.0"),
+    ],
+)
 def test_bad_lr_schedule_is_a_clear_error(kwargs, match) -> None:
     with pytest.raises(FoldlabError, match=match):
         TCNModule(**TINY, **kwargs)
@@ -255,7 +272,9 @@ def test_channels_last_gives_the_same_embeddings(data) -> None:
     b = TCNModule(**dict(TINY, channels_last=True)).eval()
     b.load_state_dict(a.state_dict())
     x = data["val"][0]["images"]
-    torch.testing.assert_close(a.embed(x), b.embed(x), atol=2e-4, rtol=1e-3)  # soft-argmax amplifies summation-order rounding
+    torch.testing.assert_close(
+        a.embed(x), b.embed(x), atol=2e-4, rtol=1e-3
+    )  # soft-argmax amplifies summation-order rounding
 
 
 def test_triplet_loss_values() -> None:

@@ -21,7 +21,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         nargs="*",
         default=[],
         metavar="PATH",
-        help="plugin files or folders to load first (./plugins/, FOLDLAB_PLUGINS and entry points load anyway)",
+        help="plugin files or folders to load first (./plugins/, FOLDLAB_PLUGINS and entry points load "
+             "anyway)",
     )
     parser.add_argument("--json", action="store_true", help="machine-readable output")
 

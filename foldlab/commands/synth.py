@@ -14,7 +14,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--preset",
         choices=["quick", "default"],
         default="default",
-        help="quick: 21 short 64 px demos (seconds, for tests); default: 60 train / 10 val / 24 test at 128 px",
+        help="quick: 21 short 64 px demos (seconds, for tests); default: 60 train / 10 val / 24 test at "
+             "128 px",
     )
     parser.add_argument("--seed", type=int, default=0, help="same seed, same dataset (default: 0)")
     parser.add_argument("--size", type=int, default=None, help="frame side in pixels (default: the preset's)")

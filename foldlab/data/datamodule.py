@@ -46,7 +46,8 @@ class RecordingChunks(Dataset):
     def __getitem__(self, i: int) -> dict[str, Any]:
         demo, camera, start = self.items[i]
         pixels = self.cache.frames(demo)[camera, start:start + self.chunk]  # (n, S, S, 3) uint8
-        images = torch.from_numpy(np.ascontiguousarray(pixels.transpose(0, 3, 1, 2), dtype=np.float32) / 255.0)
+        chw = np.ascontiguousarray(pixels.transpose(0, 3, 1, 2), dtype=np.float32)
+        images = torch.from_numpy(chw / np.float32(255.0))
         return {"images": images, "demo": demo, "camera": self.index.cameras[camera], "start": start,
                 "num_frames": self.index.demos[demo].num_frames}
 
@@ -85,9 +86,11 @@ class FoldDataModule(L.LightningDataModule):
         cache_dir: frame cache location (default ``$FOLDLAB_CACHE`` or ``~/.cache/foldlab``).
         augment: colour jitter + small crop/affine on training batches, one draw per (demo, camera):
             ``true`` (the defaults of :class:`~foldlab.data.augment.Augment`), ``false``, or a mapping of
-            ``Augment`` options (``{brightness: 0.1, crop_scale: [0.9, 1.0]}``), the others keeping their defaults.
+            ``Augment`` options (``{brightness: 0.1, crop_scale: [0.9, 1.0]}``), the others keeping their
+            defaults.
         fps: frame rate where neither meta.json nor the video container gives one.
-        synthesize: ``"quick"`` or ``"default"``: generate the synthetic dataset at ``root`` when it is missing.
+        synthesize: ``"quick"`` or ``"default"``: generate the synthetic dataset at ``root`` when it is
+        missing.
         split_fractions: (train, val, test) fractions when the dataset has no splits.json.
         expert_fraction: fraction of the training demos drawn as experts when there is no experts.txt.
         layout: ``"auto"``, ``"foldlab"`` or ``"folding"``.
@@ -129,7 +132,10 @@ class FoldDataModule(L.LightningDataModule):
         if synthesize is not None and synthesize not in ("quick", "default"):
             raise FoldlabError(f"synthesize={synthesize!r}; accepted: 'quick', 'default' or None")
         if predict_split not in PREDICT_SPLITS:
-            raise FoldlabError(f"predict_split={predict_split!r}; accepted: {', '.join(map(repr, PREDICT_SPLITS))}")
+            raise FoldlabError(
+                f"predict_split={predict_split!r}; accepted: "
+                f"{', '.join(map(repr, PREDICT_SPLITS))}"
+            )
         self.save_hyperparameters()
         self.index: DemoIndex | None = None
         self.cache: FrameCache | None = None
@@ -144,7 +150,8 @@ class FoldDataModule(L.LightningDataModule):
         return hp.demos_per_batch * hp.steps_per_demo * len(self.index.cameras)
 
     def prepare_data(self) -> None:
-        """Generate the synthetic dataset if ``root`` is missing (with ``synthesize``) and build the frame cache.
+        """Generate the synthetic dataset if ``root`` is missing (with ``synthesize``) and build the frame
+        cache.
 
         Lightning runs this on one process per node, so DDP ranks do not decode the same videos side by side.
         """
@@ -152,7 +159,8 @@ class FoldDataModule(L.LightningDataModule):
         if not root.exists():
             if self.hparams.synthesize is None:
                 raise DatasetError(
-                    f"{root}: dataset folder does not exist; pass synthesize='quick' or 'default' to generate "
+                    f"{root}: dataset folder does not exist; pass synthesize='quick' or 'default' to "
+                    "generate "
                     "the synthetic dataset there, or point root at a dataset (DATA.md)"
                 )
             from foldlab.data.synth import generate  # lazy: training on real data never imports the generator
@@ -214,7 +222,10 @@ class FoldDataModule(L.LightningDataModule):
         split = self.hparams.predict_split
         ids = sorted(index.demos) if split == "all" else index.splits[split]
         if not ids:
-            raise DatasetError(f"{index.root}: the {split} split is empty; nothing for `foldlab predict` to embed")
+            raise DatasetError(
+                f"{index.root}: the {split} split is empty; nothing for `foldlab predict` to "
+                "embed"
+            )
         return ids
 
     def _val_ids(self, index: DemoIndex | None = None) -> list[str]:
@@ -287,17 +298,19 @@ class FoldDataModule(L.LightningDataModule):
         epoch, done = state_dict.get("epoch"), state_dict.get("batches_done")
         if not (isinstance(epoch, int) and isinstance(done, int)):
             raise FoldlabError(
-                f"checkpoint: FoldDataModule state {state_dict!r}: expected integers 'epoch' and 'batches_done'"
+                f"checkpoint: FoldDataModule state {state_dict!r}: expected integers 'epoch' and "
+                "'batches_done'"
             )
         if done >= self.hparams.batches_per_epoch:  # saved at an epoch's end: the next epoch starts whole
             epoch, done = epoch + 1, 0
         self._resume_at = (epoch, done)
         # Lightning warns that a mid-epoch resume is unreliable unless the loader itself is stateful; this
         # datamodule restores the sampler instead, so the warning would be wrong here.
-        warnings.filterwarnings("ignore", message="You're resuming from a checkpoint that ended before the epoch")
+        warnings.filterwarnings("ignore",
+                                message="You're resuming from a checkpoint that ended before the epoch")
 
     def test_dataloader(self) -> DataLoader:
-        """``val_batches`` batches of the test split, fixed and not augmented (as validation, its own seed)."""
+        """``val_batches`` fixed, unaugmented batches of the test split (as validation; its own seed)."""
         hp = self.hparams
         assert self.index is not None, "call setup() before asking for a dataloader"
         return self._loader(self._test_ids(self.index), hp.val_batches, hp.seed + 2_000_003, fixed=True,

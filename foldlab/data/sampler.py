@@ -55,7 +55,8 @@ class BatchSpec:
 
 
 class MultiViewBatchSampler(DistributedSampler):
-    """Yields :class:`BatchSpec` s; use with :class:`TimeContrastiveDataset` and ``DataLoader(batch_size=None)``.
+    """Yields :class:`BatchSpec` s; use with :class:`TimeContrastiveDataset` and
+    ``DataLoader(batch_size=None)``.
 
     Args:
         num_frames: demo id -> frame count, for the demos to sample from (e.g. one split).
@@ -88,7 +89,8 @@ class MultiViewBatchSampler(DistributedSampler):
                 raise FoldlabError(f"{name}={value!r}: expected a positive integer")
         if num_cameras == 1 and steps_per_demo % 2:
             raise FoldlabError(
-                f"steps_per_demo={steps_per_demo}: with a single camera time steps come in (anchor, positive) "
+                f"steps_per_demo={steps_per_demo}: with a single camera time steps come in (anchor, "
+                "positive) "
                 "pairs, so it must be even"
             )
         short = {d: n for d, n in num_frames.items() if n < 2}
@@ -147,7 +149,8 @@ class MultiViewBatchSampler(DistributedSampler):
             raise FoldlabError(f"resume: epoch={epoch!r}: expected an integer >= 0")
         if not (isinstance(batches_done, int) and 0 <= batches_done <= self.batches_per_epoch):
             raise FoldlabError(
-                f"resume: batches_done={batches_done!r}: expected an integer in [0, {self.batches_per_epoch}] "
+                f"resume: batches_done={batches_done!r}: expected an integer in [0, "
+                f"{self.batches_per_epoch}] "
                 "(batches_per_epoch); was the checkpoint written with another batches_per_epoch?"
             )
         self.epoch = epoch  # set here too: with workers, the first batches are drawn before set_epoch
@@ -195,7 +198,8 @@ def _stratified(rng: np.random.Generator, num_frames: int, k: int) -> np.ndarray
 class TimeContrastiveDataset(Dataset):
     """Builds a training batch (dict of tensors, see architecture.md) from a :class:`BatchSpec`.
 
-    ``images`` (B, 3, S, S) float32 in [0, 1], ``demo`` (B,) int64 (``index.demo_number``), ``time`` (B,) float32
+    ``images`` (B, 3, S, S) float32 in [0, 1], ``demo`` (B,) int64 (``index.demo_number``), ``time`` (B,)
+    float32
     seconds, ``frame`` (B,) int64, ``camera`` (B,) int64 (position in ``index.cameras``).
     With ``augment``, one draw of its parameters per (demo, camera) of the batch.
     """
@@ -228,7 +232,9 @@ class TimeContrastiveDataset(Dataset):
             "demo": torch.from_numpy(np.broadcast_to(demo[:, None, None], shape).reshape(-1).copy()),
             "time": torch.from_numpy(np.broadcast_to(time[:, :, None], shape).reshape(-1).copy()),
             "frame": torch.from_numpy(np.broadcast_to(frames[:, :, None], shape).reshape(-1).copy()),
-            "camera": torch.from_numpy(np.broadcast_to(np.arange(n_cams, dtype=np.int64), shape).reshape(-1).copy()),
+            "camera": torch.from_numpy(
+                np.broadcast_to(np.arange(n_cams, dtype=np.int64), shape).reshape(-1).copy()
+            ),
         }
         if self.augment is not None:
             # Group = batch slot of the demo x camera, so each sequence keeps one set of parameters.
@@ -238,7 +244,10 @@ class TimeContrastiveDataset(Dataset):
 
 
 def make_loader(
-    dataset: TimeContrastiveDataset, sampler: MultiViewBatchSampler, num_workers: int = 0, pin_memory: bool = False
+    dataset: TimeContrastiveDataset,
+    sampler: MultiViewBatchSampler,
+    num_workers: int = 0,
+    pin_memory: bool = False,
 ) -> DataLoader:
     """A DataLoader that yields one ready batch per :class:`BatchSpec` (the dataset builds whole batches)."""
     return DataLoader(

@@ -103,13 +103,18 @@ def training_metrics(
     }
 
 
-def _check_inputs(embeddings: torch.Tensor, demo: torch.Tensor, time: torch.Tensor, eps: float, margin: float) -> None:
+def _check_inputs(
+    embeddings: torch.Tensor, demo: torch.Tensor, time: torch.Tensor, eps: float, margin: float
+) -> None:
     if embeddings.ndim != 2:
         raise FoldlabError(f"miner: embeddings must be (B, d); got shape {tuple(embeddings.shape)}")
     b = embeddings.shape[0]
     for name, t in (("demo", demo), ("time", time)):
         if t.shape != (b,):
-            raise FoldlabError(f"miner: {name} must be ({b},) like the embeddings' batch; got {tuple(t.shape)}")
+            raise FoldlabError(
+                f"miner: {name} must be ({b},) like the embeddings' batch; got "
+                f"{tuple(t.shape)}"
+            )
     if not (eps >= 0 and math.isfinite(eps)):
         raise FoldlabError(f"miner: eps (seconds) must be a finite number >= 0; got {eps!r}")
     if not (margin > 0 and math.isfinite(margin)):

@@ -68,7 +68,10 @@ class SemiHardMiner(Miner):
             raise FoldlabError(f"semi_hard: schedule must be one of {SCHEDULES}; got {schedule!r}")
         for name, value in (("difficulty_start", difficulty_start), ("difficulty_end", difficulty_end)):
             if not (0.0 <= value <= 1.0):
-                raise FoldlabError(f"semi_hard: {name} must be in [0, 1] (a fraction of the margin); got {value}")
+                raise FoldlabError(
+                    f"semi_hard: {name} must be in [0, 1] (a fraction of the margin); got "
+                    f"{value}"
+                )
         if not (0.0 <= warmup < 1.0):
             raise FoldlabError(f"semi_hard: warmup must be in [0, 1); got {warmup}")
         self.fallback = fallback
@@ -115,6 +118,7 @@ class SemiHardMiner(Miner):
     def __repr__(self) -> str:
         return (
             f"SemiHardMiner(fallback={self.fallback!r}, schedule={self.schedule!r}, "
-            f"difficulty_start={self.difficulty_start}, difficulty_end={self.difficulty_end}, warmup={self.warmup}, "
+            f"difficulty_start={self.difficulty_start}, difficulty_end={self.difficulty_end}, "
+            f"warmup={self.warmup}, "
             f"positives={self.positives!r})"
         )

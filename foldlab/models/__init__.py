@@ -1,4 +1,5 @@
-"""The embedding network (:class:`EmbeddingHead`, :class:`TCN`) and its Lightning training (:class:`TCNModule`)."""
+"""The embedding network (:class:`EmbeddingHead`, :class:`TCN`) and its Lightning training
+(:class:`TCNModule`)."""
 
 from foldlab.models.head import EmbeddingHead, SpatialSoftArgmax, glorot_init
 from foldlab.models.tcn import TCN, TCNModule, triplet_margin_loss

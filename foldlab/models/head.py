@@ -92,7 +92,8 @@ class EmbeddingHead(nn.Module):
                 f"EmbeddingHead: conv_channels must be 4 positive ints (paper Fig. 5: four conv layers); "
                 f"got {conv_channels}"
             )
-        for name, value in (("in_channels", in_channels), ("embedding_dim", embedding_dim), ("fc_dim", fc_dim)):
+        sizes = (("in_channels", in_channels), ("embedding_dim", embedding_dim), ("fc_dim", fc_dim))
+        for name, value in sizes:
             if int(value) < 1:
                 raise FoldlabError(f"EmbeddingHead: {name} must be a positive int; got {value!r}")
         layers: list[nn.Module] = []
@@ -114,7 +115,7 @@ class EmbeddingHead(nn.Module):
         glorot_init(self)
 
     def pool(self, maps: torch.Tensor) -> torch.Tensor:
-        """The last conv's maps (B, C, h, w) -> (B, 2C) coordinates, or (B, 3C) with their mean activations."""
+        """The last conv's maps (B, C, h, w) -> (B, 2C) coordinates, or (B, 3C) with the mean activations."""
         pooled = self.soft_argmax(maps)
         if self.pooling == "soft_argmax+mean":  # where each feature is, and how strongly it is present
             pooled = torch.cat((pooled, maps.float().mean(dim=(2, 3))), dim=1)

@@ -77,7 +77,9 @@ class TCN(nn.Module):
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         if images.ndim != 4 or images.shape[1] != 3:
-            raise FoldlabError(f"TCN: images must be (B, 3, H, W) floats in [0, 1]; got shape {tuple(images.shape)}")
+            raise FoldlabError(
+                f"TCN: images must be (B, 3, H, W) floats in [0, 1]; got shape {tuple(images.shape)}"
+            )
         if self.channels_last:
             images = images.contiguous(memory_format=torch.channels_last)
         return self.head(self.backbone(images))
@@ -103,7 +105,7 @@ LR_SCHEDULES = ("constant", "cosine")
 
 
 def lr_factor(step: int, *, total: float, schedule: str, warmup: float) -> float:
-    """The learning rate at optimiser step ``step`` as a fraction of ``lr`` (see ``TCNModule``'s lr_schedule)."""
+    """The learning rate at optimiser step ``step`` as a fraction of ``lr`` (see TCNModule's lr_schedule)."""
     fraction = min(1.0, step / total)
     if fraction < warmup:
         return min(1.0, (step + 1) / (warmup * total))
@@ -178,7 +180,9 @@ class TCNModule(L.LightningModule):
         if lr_schedule not in LR_SCHEDULES:
             raise FoldlabError(f"TCNModule: lr_schedule must be one of {LR_SCHEDULES}; got {lr_schedule!r}")
         if not (0.0 <= lr_warmup < 1.0):
-            raise FoldlabError(f"TCNModule: lr_warmup must be a fraction of training in [0, 1); got {lr_warmup!r}")
+            raise FoldlabError(
+                f"TCNModule: lr_warmup must be a fraction of training in [0, 1); got {lr_warmup!r}"
+            )
         if int(image_size) < 8:
             raise FoldlabError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
         net = BACKBONES.build(_backbone_spec(backbone))
@@ -265,8 +269,9 @@ class TCNModule(L.LightningModule):
             self._total_steps = total
             if not math.isfinite(total):
                 rank_zero_warn(
-                    "TCNModule: the training length is unknown (no max_steps / max_epochs, or a loader without "
-                    "a length), so the miner's curriculum stays at its start; set trainer.max_steps or max_epochs"
+                    "TCNModule: the training length is unknown (no max_steps / max_epochs, or a loader "
+                    "without a length), so the miner's curriculum stays at its start; set trainer.max_steps "
+                    "or max_epochs"
                 )
         if not math.isfinite(self._total_steps) or self._total_steps <= 0:
             return 0.0
@@ -299,7 +304,8 @@ class TCNModule(L.LightningModule):
 
     def configure_optimizers(self) -> Any:
         params = [p for p in self.parameters() if p.requires_grad]
-        optimizer = torch.optim.Adam(params, lr=float(self.hparams.lr), weight_decay=float(self.hparams.weight_decay))
+        hp = self.hparams
+        optimizer = torch.optim.Adam(params, lr=float(hp.lr), weight_decay=float(hp.weight_decay))
         if not self._lr_scheduled:
             return optimizer
         schedule, warmup = self.hparams.lr_schedule, float(self.hparams.lr_warmup)
