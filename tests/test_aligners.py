@@ -286,3 +286,47 @@ def test_alignment_expert_index_averages_runs():
     assert a.end == 3
     with pytest.raises(ValueError, match="unmatched"):
         a.expert_index(4)
+
+
+@pytest.mark.parametrize(
+    "aligner",
+    [ProgressDTW(max_step=3), DTW(step_pattern="symmetric2"), DTW(step_pattern="asymmetric", open_end=True)],
+    ids=["progress_dtw", "dtw", "asymmetric_open_end"],
+)
+def test_align_grouped_equals_align_group_by_group(rng, aligner):
+    # e.g. three cameras: each camera's demo against that camera's view of the experts, in one batch
+    queries = [rng.normal(size=(n, 5)) for n in (14, 9, 20)]
+    groups = [[rng.normal(size=(m, 5)) for m in ms] for ms in ((11, 6), (13,), (8, 16, 10))]
+    got = aligner.align_grouped(queries, groups)
+    assert [len(row) for row in got] == [2, 1, 3]
+    for q, group, row in zip(queries, groups, got, strict=True):
+        for e, a in zip(group, row, strict=True):
+            b = aligner.align(q, e)
+            assert a.cost == b.cost
+            np.testing.assert_array_equal(a.path, b.path)
+    generic = _OnlyAlign().align_grouped(queries, groups)  # the default, group by group
+    assert [[a.cost for a in row] for row in generic] == [
+        [_OnlyAlign().align(q, e).cost for e in g] for q, g in zip(queries, groups, strict=True)
+    ]
+
+
+def test_align_grouped_needs_one_group_per_query(rng):
+    x = rng.normal(size=(5, 3))
+    with pytest.raises(ValueError, match=r"expert_groups: 1 group\(s\) for 2 queries"):
+        ProgressDTW().align_grouped([x, x], [[x]])
+    with pytest.raises(ValueError, match=r"expert_groups\[1\]: an empty list"):
+        DTW().align_grouped([x, x], [[x], []])
+
+
+def test_blas_local_costs_equal_direct_ones_where_it_matters(rng):
+    # The GEMM form |x|^2 + |y|^2 - 2 x.y, with the cancelling cells (near-identical frames) direct.
+    x = rng.normal(size=(37, 16)) * 3 + 5  # far from the origin: the GEMM form cancels the most
+    y = np.concatenate([x[::2] + 1e-9, rng.normal(size=(20, 16)) * 3 + 5])
+    yt = np.ascontiguousarray(y.T)
+    direct = np.empty((37, len(y)))
+    K.local_cost_matrix(x, yt, direct)
+    got = np.empty((37, len(y)))
+    K.blas_cost_rows(x, K.squared_norms(x), yt, K.squared_norms_t(yt), 0, 37, K.CANCEL64, got)
+    np.testing.assert_allclose(got, direct, rtol=1e-13, atol=0)
+    near = direct < 1e-6
+    assert near.sum() == 19 and np.array_equal(got[near], direct[near])  # bit for bit where tiny

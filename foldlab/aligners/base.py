@@ -30,6 +30,7 @@ __all__ = [
     "Alignment",
     "OnlineAligner",
     "PackedOnlineAligner",
+    "PairBatch",
     "PrefixOnlineAligner",
     "as_sequence",
     "as_sequences",
@@ -134,6 +135,68 @@ def pack_pairs(
     return qs, es, xs, qoff, yt, eoff
 
 
+@dataclass(frozen=True)
+class PairBatch:
+    """(query, expert) pairs packed for one batch-kernel call: pair ``p`` is ``(qs[pq[p]], es[pe[p]])``;
+    ``rows[g]`` lists the pairs of result row ``g`` (``align_many``: one row per query; ``align_grouped``:
+    one per group). ``names[p]`` says where pair ``p`` came from, for error messages."""
+
+    qs: list[np.ndarray]
+    es: list[np.ndarray]
+    xs: np.ndarray
+    qoff: np.ndarray
+    yt: np.ndarray
+    eoff: np.ndarray
+    pq: np.ndarray
+    pe: np.ndarray
+    rows: list[range]
+    names: list[str]
+
+    @classmethod
+    def every_pair(
+        cls, queries: Sequence[np.ndarray], experts: Sequence[np.ndarray], dtype: type
+    ) -> PairBatch:
+        """Every query against every expert (``align_many``)."""
+        qs, es, xs, qoff, yt, eoff = pack_pairs(queries, experts, dtype)
+        nq, ne = len(qs), len(es)
+        pq = np.repeat(np.arange(nq, dtype=np.int64), ne)
+        pe = np.tile(np.arange(ne, dtype=np.int64), nq)
+        rows = [range(q * ne, (q + 1) * ne) for q in range(nq)]
+        names = [f"queries[{q}] x experts[{e}]" for q in range(nq) for e in range(ne)]
+        return cls(qs, es, xs, qoff, yt, eoff, pq, pe, rows, names)
+
+    @classmethod
+    def grouped(
+        cls, queries: Sequence[np.ndarray], expert_groups: Sequence[Sequence[np.ndarray]], dtype: type
+    ) -> PairBatch:
+        """``queries[g]`` against every expert of ``expert_groups[g]`` (``align_grouped``)."""
+        qs = as_sequences(queries, "queries")
+        groups = list(expert_groups)
+        if len(groups) != len(qs):
+            raise FoldlabError(
+                f"expert_groups: {len(groups)} group(s) for {len(qs)} queries; expected one group per query"
+            )
+        dim = qs[0].shape[1]
+        es: list[np.ndarray] = []
+        pq: list[int] = []
+        rows: list[range] = []
+        names: list[str] = []
+        for g, group in enumerate(groups):
+            members = as_sequences(group, f"expert_groups[{g}]", dim=dim)
+            rows.append(range(len(pq), len(pq) + len(members)))
+            names += [f"queries[{g}] x expert_groups[{g}][{e}]" for e in range(len(members))]
+            pq += [g] * len(members)
+            es += members
+        xs, qoff = pack_queries(qs, dtype)
+        yt, eoff = pack_sequences(es, dtype)
+        pe = np.arange(len(es), dtype=np.int64)
+        return cls(qs, es, xs, qoff, yt, eoff, np.array(pq, dtype=np.int64), pe, rows, names)
+
+    def nest(self, flat: list[Alignment]) -> list[list[Alignment]]:
+        """The per-pair results, one list per row."""
+        return [[flat[p] for p in row] for row in self.rows]
+
+
 class OnlineAligner(abc.ABC):
     """Streaming alignment against a fixed set of experts: feed query frames one at a time."""
 
@@ -215,6 +278,19 @@ class Aligner(abc.ABC):
         qs = as_sequences(queries, "queries")
         es = as_sequences(experts, "experts", dim=qs[0].shape[1])
         return [[self.align(q, e) for e in es] for q in qs]
+
+    def align_grouped(
+        self, queries: Sequence[np.ndarray], expert_groups: Sequence[Sequence[np.ndarray]]
+    ) -> list[list[Alignment]]:
+        """``queries[g]`` against every expert of ``expert_groups[g]``: ``result[g][e]``. For several cameras
+        in one call: camera ``g``'s view of the demo against camera ``g``'s view of every expert (no
+        cross-camera pairs). The built-in aligners run all pairs in one parallel batch; the default
+        calls ``align_many`` group by group."""
+        batch = PairBatch.grouped(queries, expert_groups, np.float64)  # checks shapes and counts
+        return [
+            self.align_many([batch.qs[g]], [batch.es[p] for p in batch.rows[g]])[0]
+            for g in range(len(batch.rows))
+        ]
 
     def online(self, experts: Sequence[np.ndarray]) -> OnlineAligner:
         """A streaming aligner against ``experts``. The default re-aligns the whole prefix at each frame

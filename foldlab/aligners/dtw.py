@@ -29,8 +29,8 @@ from foldlab.aligners.base import (
     Aligner,
     Alignment,
     PackedOnlineAligner,
+    PairBatch,
     as_sequence,
-    pack_pairs,
     pack_sequences,
 )
 from foldlab.errors import FoldlabError
@@ -117,25 +117,45 @@ class DTW(Aligner):
         self, queries: Sequence[np.ndarray], experts: Sequence[np.ndarray]
     ) -> list[list[Alignment]]:
         """Every query against every expert (``result[q][e]``), pairs in parallel (numba ``prange``)."""
-        qs, es, xs, qoff, yt, eoff = pack_pairs(queries, experts, self._np_dtype)
-        nq, ne = len(qs), len(es)
-        sizes = np.array([len(q) + len(e) for q in qs for e in es], dtype=np.int64)
-        poff = np.zeros(nq * ne + 1, dtype=np.int64)
+        return self._run(PairBatch.every_pair(queries, experts, self._np_dtype), "align_many")
+
+    def align_grouped(
+        self, queries: Sequence[np.ndarray], expert_groups: Sequence[Sequence[np.ndarray]]
+    ) -> list[list[Alignment]]:
+        """``queries[g]`` against every expert of ``expert_groups[g]`` (``result[g][e]``), all pairs of all
+        groups in one parallel batch (e.g. every camera against its own view of every expert)."""
+        return self._run(PairBatch.grouped(queries, expert_groups, self._np_dtype), "align_grouped")
+
+    def _run(self, b: PairBatch, where: str) -> list[list[Alignment]]:
+        sizes = np.array(
+            [len(b.qs[q]) + len(b.es[e]) for q, e in zip(b.pq, b.pe, strict=True)], dtype=np.int64
+        )
+        poff = np.zeros(len(sizes) + 1, dtype=np.int64)
         poff[1:] = np.cumsum(sizes)
         paths = np.empty((int(poff[-1]), 2), dtype=np.int64)
-        costs = np.empty(nq * ne, dtype=np.float64)
-        first = np.empty(nq * ne, dtype=np.int64)
-        K.dtw_many(xs, qoff, yt, eoff, self._pattern, self._window, self.open_end, costs, paths, poff, first)
-        out: list[list[Alignment]] = []
-        for q in range(nq):
-            row = []
-            for e in range(ne):
-                p = q * ne + e
-                if not np.isfinite(costs[p]):
-                    raise self._no_path(len(qs[q]), len(es[e]), f"align_many: queries[{q}] x experts[{e}]")
-                row.append(Alignment(float(costs[p]), paths[poff[p] + first[p] : poff[p + 1]].copy()))
-            out.append(row)
-        return out
+        costs = np.empty(len(sizes), dtype=np.float64)
+        first = np.empty(len(sizes), dtype=np.int64)
+        K.dtw_many(
+            b.xs,
+            b.qoff,
+            b.yt,
+            b.eoff,
+            b.pq,
+            b.pe,
+            self._pattern,
+            self._window,
+            self.open_end,
+            costs,
+            paths,
+            poff,
+            first,
+        )
+        flat = []
+        for p in range(len(sizes)):
+            if not np.isfinite(costs[p]):
+                raise self._no_path(len(b.qs[b.pq[p]]), len(b.es[b.pe[p]]), f"{where}: {b.names[p]}")
+            flat.append(Alignment(float(costs[p]), paths[poff[p] + first[p] : poff[p + 1]].copy()))
+        return b.nest(flat)
 
     def online(self, experts: Sequence[np.ndarray]) -> DTWOnline:
         """Streaming open-end DTW against ``experts`` (a closed-end aligner streams as its open-end twin)."""

@@ -548,18 +548,17 @@ def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
 
 
 @njit(cache=True, parallel=True)
-def dtw_many(xs, qoff, yt, eoff, pattern, window, open_end, costs, paths, poff, pfirst):
-    """All (query, expert) pairs in parallel; pair ``p = q * E + e``.
+def dtw_many(xs, qoff, yt, eoff, pq, pe, pattern, window, open_end, costs, paths, poff, pfirst):
+    """The pairs ``p`` = (query ``pq[p]``, expert ``pe[p]``) in parallel, any pairs (every query against
+    every expert, or each camera's query against its own experts) in one call.
 
     ``xs``: queries concatenated (sum N, d) with offsets ``qoff``; ``yt``: experts transposed and
     concatenated (d, sum M) with offsets ``eoff``. Pair ``p``'s path buffer is ``paths[poff[p]:poff[p+1]]``
     and its path starts at row ``pfirst[p]`` of that buffer.
     """
-    nq = qoff.shape[0] - 1
-    ne = eoff.shape[0] - 1
-    for p in prange(nq * ne):
-        q = p // ne
-        e = p - q * ne
+    for p in prange(pq.shape[0]):
+        q = pq[p]
+        e = pe[p]
         cost, first = dtw_pair(
             xs[qoff[q] : qoff[q + 1]],
             yt,
@@ -770,20 +769,17 @@ def progress_pair(x, yt, start, stop, s, open_begin, path_j):
 
 
 @njit(cache=True, parallel=True)
-def progress_many(xs, qoff, yt, eoff, s, open_begin, costs, path_j):
-    """All (query, expert) pairs of the paper's aligner in parallel; pair ``p = q * E + e``.
+def progress_many(xs, qoff, yt, eoff, pq, pe, s, open_begin, costs, path_j, joff):
+    """The pairs ``p`` = (query ``pq[p]``, expert ``pe[p]``) of the paper's aligner in parallel.
 
-    ``path_j``: (E * sum N,) int64; pair ``p``'s matched indices are ``path_j[E * qoff[q] + e * N_q:][:N_q]``.
+    ``path_j``: int64; pair ``p``'s matched expert frames are ``path_j[joff[p]:joff[p + 1]]`` (one per
+    query frame).
     """
-    nq = qoff.shape[0] - 1
-    ne = eoff.shape[0] - 1
-    for p in prange(nq * ne):
-        q = p // ne
-        e = p - q * ne
-        nqf = qoff[q + 1] - qoff[q]
-        base = ne * qoff[q] + e * nqf
+    for p in prange(pq.shape[0]):
+        q = pq[p]
+        e = pe[p]
         costs[p] = progress_pair(
-            xs[qoff[q] : qoff[q + 1]], yt, eoff[e], eoff[e + 1], s, open_begin, path_j[base : base + nqf]
+            xs[qoff[q] : qoff[q + 1]], yt, eoff[e], eoff[e + 1], s, open_begin, path_j[joff[p] : joff[p + 1]]
         )
 
 

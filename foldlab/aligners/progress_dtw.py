@@ -32,8 +32,8 @@ from foldlab.aligners.base import (
     Aligner,
     Alignment,
     PackedOnlineAligner,
+    PairBatch,
     as_sequence,
-    pack_pairs,
     pack_sequences,
 )
 from foldlab.aligners.dtw import _dtype
@@ -84,26 +84,32 @@ class ProgressDTW(Aligner):
         self, queries: Sequence[np.ndarray], experts: Sequence[np.ndarray]
     ) -> list[list[Alignment]]:
         """Every query against every expert (``result[q][e]``), pairs in parallel (numba ``prange``)."""
-        qs, es, xs, qoff, yt, eoff = pack_pairs(queries, experts, self._np_dtype)
-        ne = len(es)
-        costs = np.empty(len(qs) * ne, dtype=np.float64)
-        path_j = np.empty(ne * int(qoff[-1]), dtype=np.int64)
-        K.progress_many(xs, qoff, yt, eoff, self.max_step, self.open_begin, costs, path_j)
-        out: list[list[Alignment]] = []
-        for q, query in enumerate(qs):
-            n = len(query)
-            base = ne * int(qoff[q])
-            idx = np.arange(n, dtype=np.int64)
-            out.append(
-                [
-                    Alignment(
-                        float(costs[q * ne + e]),
-                        np.stack([idx, path_j[base + e * n : base + (e + 1) * n]], axis=1),
-                    )
-                    for e in range(ne)
-                ]
+        return self._run(PairBatch.every_pair(queries, experts, self._np_dtype))
+
+    def align_grouped(
+        self, queries: Sequence[np.ndarray], expert_groups: Sequence[Sequence[np.ndarray]]
+    ) -> list[list[Alignment]]:
+        """``queries[g]`` against every expert of ``expert_groups[g]`` (``result[g][e]``), all pairs of all
+        groups in one parallel batch (e.g. every camera against its own view of every expert)."""
+        return self._run(PairBatch.grouped(queries, expert_groups, self._np_dtype))
+
+    def _run(self, b: PairBatch) -> list[list[Alignment]]:
+        lengths = np.array([len(b.qs[q]) for q in b.pq], dtype=np.int64)
+        joff = np.zeros(len(lengths) + 1, dtype=np.int64)
+        joff[1:] = np.cumsum(lengths)
+        costs = np.empty(len(lengths), dtype=np.float64)
+        path_j = np.empty(int(joff[-1]), dtype=np.int64)
+        K.progress_many(
+            b.xs, b.qoff, b.yt, b.eoff, b.pq, b.pe, self.max_step, self.open_begin, costs, path_j, joff
+        )
+        flat = [
+            Alignment(
+                float(costs[p]),
+                np.stack([np.arange(lengths[p], dtype=np.int64), path_j[joff[p] : joff[p + 1]]], axis=1),
             )
-        return out
+            for p in range(len(lengths))
+        ]
+        return b.nest(flat)
 
     def online(self, experts: Sequence[np.ndarray]) -> ProgressDTWOnline:
         """Streaming alignment against ``experts``: one compiled call per query frame for all experts."""
