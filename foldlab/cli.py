@@ -19,7 +19,7 @@ from foldlab.plugins import load_plugins, plugin_in_traceback
 from foldlab.train import LIGHTNING_SUBCOMMANDS, checkpoint_named_in, plugins_named_in, run_lightning
 
 # name -> module under foldlab.commands; each module has HELP, configure(parser), run(args) -> int.
-TOOLS = ("synth", "evaluate", "sweep", "progress", "monitor", "interpret", "registry", "configs")
+TOOLS = ("synth", "evaluate", "sweep", "progress", "monitor", "interpret", "registry", "configs", "export")
 
 LIGHTNING_HELP = {
     "fit": "train a TCN embedding (LightningCLI): foldlab fit --config configs/quickstart.yaml",
