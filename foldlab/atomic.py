@@ -18,8 +18,19 @@ import numpy as np
 __all__ = ["atomic_open", "atomic_save_npy", "atomic_write_bytes", "atomic_write_text", "atomic_write_with"]
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_MODE = 0o666 & ~_umask()  # what open() would give a new file: mkstemp's 0600 would hide outputs from others
+
+
 @contextmanager
-def atomic_open(path: str | Path, mode: str = "w", *, fsync: bool = False, **kwargs: Any) -> Iterator[IO[Any]]:
+def atomic_open(
+    path: str | Path, mode: str = "w", *, fsync: bool = False, **kwargs: Any
+) -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path`` for writing; on a clean exit it replaces ``path`` in one step.
 
     On an exception the temporary file is removed and ``path`` is left as it was.
@@ -30,6 +41,7 @@ def atomic_open(path: str | Path, mode: str = "w", *, fsync: bool = False, **kwa
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, _MODE)
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f
             f.flush()
@@ -67,6 +79,7 @@ def atomic_write_with(path: str | Path, write: Callable[[Path], None]) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
     os.close(fd)
     try:
+        os.chmod(tmp, _MODE)
         write(Path(tmp))
         os.replace(tmp, path)
     except BaseException:
