@@ -73,6 +73,35 @@ class Sampled:
         self.source.close()
 
 
+class Faulty:
+    """A source with faults put in: every ``corrupt_every``-th frame is corrupt (a decode failure), and the
+    frame ``stall_at`` comes ``stall_s`` seconds late (a camera that stops delivering for a while)."""
+
+    def __init__(self, source: Any, corrupt_every: int = 0, stall_at: int = -1, stall_s: float = 0.0) -> None:
+        self.source, self.corrupt_every, self.stall_at, self.stall_s = (
+            source,
+            corrupt_every,
+            stall_at,
+            stall_s,
+        )
+        self.name, self.spec, self.fps = source.name, source.spec, source.fps
+        self.index = 0
+
+    def read(self) -> np.ndarray | None:
+        from foldlab.tools.sources import CorruptFrame
+
+        frame = self.source.read()
+        i, self.index = self.index, self.index + 1
+        if frame is not None and i == self.stall_at:
+            time.sleep(self.stall_s)
+        if frame is not None and self.corrupt_every and i % self.corrupt_every == self.corrupt_every - 1:
+            raise CorruptFrame("a decode failure put in by the soak", i)
+        return frame
+
+    def close(self) -> None:
+        self.source.close()
+
+
 def tiny_checkpoint(data: Path, work: Path) -> Path:
     """A few Lightning steps of a small TCN on ``data`` (as tests/test_evaluate.py's tiny checkpoint)."""
     import lightning as L
@@ -114,19 +143,59 @@ def tiny_checkpoint(data: Path, work: Path) -> Path:
     return path
 
 
-def windows(values: list[float], size: int) -> list[tuple[int, float, float]]:
-    """(first frame, p50, p99) of each full window of ``size`` frames."""
+def windows(values: list[float], size: int) -> list[tuple[int, float, float, float]]:
+    """(first frame, p50, p99, min) of each full window of ``size`` frames. On a shared machine p50 and p99
+    follow the other processes' load; the minimum is the pipeline's own cost and shows a growth with t."""
     a = np.asarray(values)
     return [
-        (i, float(np.percentile(a[i : i + size], 50)), float(np.percentile(a[i : i + size], 99)))
+        (i, *(float(np.percentile(a[i : i + size], q)) for q in (50, 99)), float(a[i : i + size].min()))
         for i in range(0, len(a) - size + 1, size)
     ]
 
 
 def history_mb(summary: Any) -> float:
-    """MiB held by the summary's per-frame lists (a float object and a list slot per value)."""
-    lists = [summary.progress, *summary.latency_ms.values()]
+    """MiB held by the summary's per-frame lists (progress, band, latencies: a float object and a list slot
+    per value)."""
+    lists = [v for v in vars(summary).values() if isinstance(v, list)]
+    lists += [v for v in summary.latency_ms.values() if isinstance(v, list)]
     return sum(sys.getsizeof(x) + 24 * len(x) for x in lists) / 2**20
+
+
+def state_size(stream: Any) -> tuple[int, int]:
+    """(bytes of numpy arrays, items in lists) held by a ProgressStream's online aligners."""
+    arrays = items = 0
+    for online in getattr(stream, "_online", []):
+        for value in vars(online).values():
+            if isinstance(value, np.ndarray):
+                arrays += value.nbytes
+            elif isinstance(value, list | dict):
+                items += len(value)
+    return arrays, items
+
+
+def aligner_check(session: Any, frames: int, window: int) -> dict[str, Any]:
+    """The streaming progress alone over ``frames`` embeddings (the first expert's, cycled, plus noise): the
+    update time of the first and the last window and the online aligners' state at the start and the end.
+    Per-frame work O(sum M * step) and a state of O(sum M) show as equal figures at both ends."""
+    stream = session.stream()
+    expert = np.asarray(session.expert_embeddings[0], dtype=np.float64)  # (V, M, d)
+    noise = np.random.default_rng(0).normal(0.0, 0.01, size=(window, *expert[:, 0].shape))
+    times = np.empty(frames)
+    stream.update(expert[:, 0])
+    start_state = state_size(stream)
+    for t in range(frames):
+        x = expert[:, t % expert.shape[1]] + noise[t % window]
+        t0 = time.perf_counter()
+        stream.update(x)
+        times[t] = time.perf_counter() - t0
+    end_state = state_size(stream)
+    us = [1e6 * float(np.median(times[i : i + window])) for i in (0, frames - window)]
+    return {
+        "frames": frames,
+        "update_us_p50_first_last": us,
+        "state_start": start_state,
+        "state_end": end_state,
+    }
 
 
 def main() -> int:
@@ -147,6 +216,21 @@ def main() -> int:
     )
     ap.add_argument("--work", help="folder for the dataset, checkpoint and CSV (default: a temporary one)")
     ap.add_argument("--json", help="write the figures to this JSON file")
+    ap.add_argument(
+        "--corrupt-every",
+        type=int,
+        default=0,
+        metavar="N",
+        help="make every N-th frame of the second camera corrupt (default: 0, none)",
+    )
+    ap.add_argument(
+        "--stall-at",
+        type=int,
+        default=-1,
+        metavar="F",
+        help="the last camera's frame F comes --stall-s seconds late (default: none)",
+    )
+    ap.add_argument("--stall-s", type=float, default=7.0, help="length of that stall (default: 7 s)")
     # (internal) write the dataset and tiny checkpoint into --work, then exit
     ap.add_argument("--prepare", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -179,6 +263,10 @@ def main() -> int:
     log: list[tuple[int, float, float]] = []
     sources = [LoopSource(p, args.frames) for p in recording]
     sources[0] = Sampled(sources[0], args.sample_every, log)
+    if args.corrupt_every:
+        sources[1] = Faulty(sources[1], corrupt_every=args.corrupt_every)
+    if args.stall_at >= 0:
+        sources[-1] = Faulty(sources[-1], stall_at=args.stall_at, stall_s=args.stall_s)
     load0 = os.getloadavg()
     print(
         f"CPU: {cpu_model()}, {os.cpu_count()} cores; load average {load0[0]:.2f} at the start; "
@@ -220,16 +308,28 @@ def main() -> int:
         f"growth {growth:+.2f}% (trend {slope:+.1f} KiB per 1000 frames); the summary's per-frame lists "
         f"hold {hist:.2f} MiB at the end"
     )
-    print("\n| window (frames) | total p50 ms | total p99 ms | align p50 ms |\n|---|---|---|---|")
-    for (i, p50, p99), (_, a50, _) in zip(wins, align or [(0, np.nan, np.nan)] * len(wins), strict=False):
-        print(f"| {i}-{i + args.window - 1} | {p50:.2f} | {p99:.2f} | {a50:.3f} |")
+    print("\n| window (frames) | total p50 ms | total p99 ms | total min ms | align p50 ms |")
+    print("|---|---|---|---|---|")
+    nan = (0, np.nan, np.nan, np.nan)
+    for (i, p50, p99, low), (_, a50, _, _) in zip(wins, align or [nan] * len(wins), strict=False):
+        print(f"| {i}-{i + args.window - 1} | {p50:.2f} | {p99:.2f} | {low:.2f} | {a50:.3f} |")
     first, last = wins[0], wins[-1]
     print(
-        f"\nfirst window p50 {first[1]:.2f} / p99 {first[2]:.2f} ms; last window p50 {last[1]:.2f} / p99 "
-        f"{last[2]:.2f} ms; worst window p99 {max(w[2] for w in wins):.2f} ms"
+        f"\nfirst window p50 {first[1]:.2f} / p99 {first[2]:.2f} / min {first[3]:.2f} ms; last window p50 "
+        f"{last[1]:.2f} / p99 {last[2]:.2f} / min {last[3]:.2f} ms; worst window p99 "
+        f"{max(w[2] for w in wins):.2f} ms"
+    )
+    check = aligner_check(session, args.frames, args.window)
+    print(
+        f"streaming progress alone ({check['frames']} updates, no video): median update "
+        f"{check['update_us_p50_first_last'][0]:.0f} us in the first window, "
+        f"{check['update_us_p50_first_last'][1]:.0f} us in the last; online aligner state "
+        f"{check['state_start'][0]} bytes + {check['state_start'][1]} list items after frame 1, "
+        f"{check['state_end'][0]} bytes + {check['state_end'][1]} list items at the end"
     )
     if args.json:
         info = {
+            "aligner_check": check,
             "cpu": cpu_model(),
             "cores": os.cpu_count(),
             "load_average": [load0[0], load1[0]],
@@ -246,10 +346,15 @@ def main() -> int:
                 "summary_lists_mib": hist,
             },
             "rss_samples": [[int(f), float(r)] for f, _, r in log],
-            "latency_windows_ms": [{"first_frame": i, "p50": a, "p99": b} for i, a, b in wins],
-            "align_p50_windows_ms": [a for _, a, _ in align],
+            "latency_windows_ms": [{"first_frame": i, "p50": a, "p99": b, "min": c} for i, a, b, c in wins],
+            "align_p50_windows_ms": [a for _, a, _, _ in align],
             "stopped": summary.stopped,
             "corrupt_frames": summary.corrupt_frames,
+            "faults": {
+                "corrupt_every": args.corrupt_every,
+                "stall_at": args.stall_at,
+                "stall_s": args.stall_s,
+            },
         }
         Path(args.json).write_text(json.dumps(info, indent=1))
     return summary.status
