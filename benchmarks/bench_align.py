@@ -283,10 +283,23 @@ def bench_progress(
         online.step(query[frame[0]])
         frame[0] += 1
 
-    fns: dict[str, tuple[Callable[[], object], int]] = {"step": (step, 100)}
+    from foldlab.aligners import kernels as K
+
+    yt, eoff = online._yt, online._eoff
+    total, x32 = yt.shape[1], query.astype(np.float32)
+    kframe = [0]
+    kstate, klc, ka, kb = (np.array(a) for a in (online._state, online._lc, online._buf_a, online._buf_b))
+    kidx, kcost = np.empty(37, dtype=np.int64), np.empty(37)
+
+    def kernel_step() -> None:  # this revision's kernel alone, as the baseline's below
+        t = kframe[0] % 300
+        K.progress_online_step(
+            x32[t], yt, eoff, online._poff, 10, kstate, t == 0, False, klc, ka, kb, kidx, kcost
+        )
+        kframe[0] += 1
+
+    fns: dict[str, tuple[Callable[[], object], int]] = {"step": (step, 100), "kernel": (kernel_step, 100)}
     if base is not None:
-        yt, eoff = online._yt, online._eoff
-        total, x32 = yt.shape[1], query.astype(np.float32)
         state, lc = np.empty(total), np.empty(total, dtype=np.float32)
         wmin, ba, bb = np.empty(300), np.empty(320), np.empty(320)
         oi, oc = np.empty(37, dtype=np.int64), np.empty(37)
@@ -307,6 +320,9 @@ def bench_progress(
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     fns["many1"] = (lambda: aligner.align_many([query], experts), 2)
+    cams = [query, query + 0.01, query - 0.01]  # 3 cameras, each against its own view of the 37 experts
+    views = [experts, [e + 0.01 for e in experts], [e - 0.01 for e in experts]]
+    fns["grouped1"] = (lambda: aligner.align_grouped(cams, views), 1)
     t = interleaved(fns, rounds)
     if threads > 1:
         numba.set_num_threads(threads)
@@ -323,6 +339,14 @@ def bench_progress(
             f"{med['step'] / floor_read:.2f}x the cached-read floor ({floor_read * 1e6:.0f} us)",
         ]
     ]
+    rows.append(
+        [
+            "the streaming kernel alone (no Python checks), per frame",
+            "1",
+            f"{med['kernel'] * 1e6:.1f} us (min {t['kernel'].min() * 1e6:.1f})",
+            f"{med['kernel'] / floor_sum:.2f}x / {med['kernel'] / floor_read:.2f}x",
+        ]
+    )
     if "base" in med:
         rows.append(
             [
@@ -342,6 +366,19 @@ def bench_progress(
             rows.append([what, str(n), f"{med[key] * 1e3:.1f} ms", vs])
     if "dtai" in med:
         rows.append(["37 dtaidistance calls (cost only)", "1", f"{med['dtai'] * 1e3:.1f} ms", "1.0x"])
+    vs = (
+        f"{3 * med['dtai'] / med['grouped1']:.1f}x faster than 111 dtaidistance calls"
+        if "dtai" in med
+        else "-"
+    )
+    rows.append(
+        [
+            "offline `align_grouped`, 3 cameras x 37 experts (111 pairs), with paths",
+            "1",
+            f"{med['grouped1'] * 1e3:.1f} ms",
+            vs,
+        ]
+    )
     return "### The paper's aligner (progress_dtw, max_step = 10, float32)\n\n" + table(
         ["measurement", "numba threads", "median (CPU; wall for 2 threads)", "vs floor / peer"], rows
     )

@@ -337,7 +337,8 @@ def pack_sequences(seqs: Sequence[np.ndarray], dtype: np.dtype | type) -> tuple[
     """
     offsets = np.zeros(len(seqs) + 1, dtype=np.int64)
     offsets[1:] = np.cumsum([len(s) for s in seqs])
-    yt = np.ascontiguousarray(np.concatenate(seqs, axis=0).T, dtype=dtype)
+    stacked = seqs[0] if len(seqs) == 1 else np.concatenate(seqs, axis=0)
+    yt = np.array(stacked.T, dtype=dtype, order="C")  # always a copy (online aligners keep it)
     return yt, offsets
 
 

@@ -524,7 +524,7 @@ def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
     g = np.empty((_STRIP, m), dtype=np.float64)
     dirs = np.empty((n, m), dtype=np.int8)
     if rows > 0:
-        ye = np.ascontiguousarray(yt[:, start:stop])
+        ye = yt if start == 0 and stop == yt.shape[1] else np.ascontiguousarray(yt[:, start:stop])
         xsq = squared_norms(x)
         ysq = squared_norms_t(ye)
         tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
@@ -743,7 +743,7 @@ def progress_pair(x, yt, start, stop, s, open_begin, path_j):
         D[i, s + m :] = np.inf
     rows = min(blas_rows(m, d), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
     if rows > 0:
-        ye = np.ascontiguousarray(yt[:, start:stop])
+        ye = yt if start == 0 and stop == yt.shape[1] else np.ascontiguousarray(yt[:, start:stop])
         xsq = squared_norms(x)
         ysq = squared_norms_t(ye)
         tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
