@@ -18,6 +18,7 @@ and where it was, and start-up goes on without it.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
 import os
@@ -209,24 +210,33 @@ def _load_file(path: Path) -> bool:
     if not file.is_file():
         _report(file.stem, str(file), FileNotFoundError("no such plugin file"))
         return False
-    module_name = _module_name_for(file)
-    existing = sys.modules.get(module_name)
-    if existing is not None and Path(getattr(existing, "__file__", "") or "").resolve() == file:
+    dotted = _dotted_name(file)
+    existing = sys.modules.get(dotted) if dotted else None
+    imported = existing is not None and getattr(existing.__spec__, "name", None) == dotted  # not our alias
+    if imported and Path(getattr(existing, "__file__", "") or "").resolve() == file:
         _remember_code(file.stem, existing)
         return True  # already imported through a class_path
-    if existing is not None:
-        module_name = f"foldlab_plugin_{abs(hash(key))}_{file.stem}"
+    # One module name whatever the working directory: numba's cache (cache=True kernels) re-imports a
+    # plugin by the name it was compiled under. Its dotted name, where it has one, is an alias.
+    module_name = f"foldlab_plugin_{file.stem}"
+    taken = sys.modules.get(module_name)
+    if taken is not None and Path(getattr(taken, "__file__", "") or "").resolve() != file:
+        module_name = f"foldlab_plugin_{hashlib.sha1(key.encode()).hexdigest()[:8]}_{file.stem}"
     spec = importlib.util.spec_from_file_location(module_name, file)
     if spec is None or spec.loader is None:
         _report(file.stem, str(file), ImportError("not an importable Python file"))
         return False
     module = importlib.util.module_from_spec(spec)
     sys.modules[module_name] = module
+    if dotted and not imported:
+        sys.modules[dotted] = module  # so that `class_path: plugins.x.Y` finds this very module
     with registry.registering_from(f"plugin file {file}"):
         try:
             spec.loader.exec_module(module)
         except Exception as exc:  # a broken plugin must not take start-up down
-            sys.modules.pop(module_name, None)
+            for name in (module_name, dotted):
+                if name and sys.modules.get(name) is module:
+                    del sys.modules[name]
             _report(file.stem, str(file), exc)
             return False
     _remember_code(file.stem, module)
@@ -234,9 +244,8 @@ def _load_file(path: Path) -> bool:
     return True
 
 
-def _module_name_for(file: Path) -> str:
-    """The name a plugin file is imported under: its importable dotted name where it has one (so that a
-    ``class_path`` naming it finds the same module), else a private ``foldlab_plugin_<stem>``."""
+def _dotted_name(file: Path) -> str | None:
+    """The importable dotted name of a plugin file from the working directory or ``sys.path``, if any."""
     for entry in [os.getcwd(), *sys.path]:
         try:
             rel = file.with_suffix("").relative_to(Path(entry or ".").resolve())
@@ -244,7 +253,7 @@ def _module_name_for(file: Path) -> str:
             continue
         if rel.parts and all(part.isidentifier() for part in rel.parts):
             return ".".join(rel.parts)
-    return f"foldlab_plugin_{file.stem}"
+    return None
 
 
 def _load_entry_points() -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from foldlab import plugins
 from foldlab import registry as reg
 from foldlab.plugins import load_plugins
 from foldlab.registry import ALIGNERS, Registry, RegistryError
@@ -42,9 +43,11 @@ def clean_aligners():
     for name in ALIGNERS.list():
         ALIGNERS.get(name)  # import the built-ins first: the snapshot must not hold entries not imported yet
     before = dict(ALIGNERS._entries)
+    loaded = set(plugins._loaded)  # and forget the plugins loaded meanwhile, so that they load again later
     yield ALIGNERS
     ALIGNERS._entries.clear()
     ALIGNERS._entries.update(before)
+    plugins._loaded.intersection_update(loaded)
 
 
 def test_register_build_list_and_errors():
