@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from foldlab.aligners.kernels import transpose_into
 from foldlab.errors import FoldlabError
 
 __all__ = [
@@ -337,8 +338,9 @@ def pack_sequences(seqs: Sequence[np.ndarray], dtype: np.dtype | type) -> tuple[
     """
     offsets = np.zeros(len(seqs) + 1, dtype=np.int64)
     offsets[1:] = np.cumsum([len(s) for s in seqs])
-    stacked = seqs[0] if len(seqs) == 1 else np.concatenate(seqs, axis=0)
-    yt = np.array(stacked.T, dtype=dtype, order="C")  # always a copy (online aligners keep it)
+    yt = np.empty((seqs[0].shape[1], int(offsets[-1])), dtype=dtype)  # always a copy: online aligners keep it
+    for s, a in zip(seqs, offsets[:-1], strict=False):
+        transpose_into(s, yt, int(a))
     return yt, offsets
 
 

@@ -13,8 +13,15 @@ Conventions shared by all kernels
   kernel needs ``fastmath``: it is off everywhere on purpose, since its ``nnan``/``ninf`` flags let LLVM
   assume that the ``+inf`` used for unreachable cells never occurs, which silently breaks the boundaries.
 * Local costs are computed in the experts' dtype (float32 or float64); accumulated costs are always
-  float64. Offline and online kernels share the very same row functions, so their answers are
-  bit-identical, not merely close.
+  float64. Streaming computes every local cost directly (``local_cost_row``). Offline pairs with
+  ``d >= 4`` take their local costs from BLAS tiles (``blas_cost_rows``: ``|x|^2 + |y|^2 - 2 x.y``, the
+  cells where that cancels computed directly), which only *choose* the path: the cost returned is the
+  path's, re-added with direct distances in the recursion's order (``dtw_path_cost``,
+  ``progress_path_cost``), i.e. bit for bit what streaming reports for that path. Offline and online
+  therefore agree exactly unless two paths tie to within the GEMM form's rounding (about 1e-13
+  relatively in float64, 1e-6 in float32), where they may pick different, equally good paths.
+* BLAS products are kept small (``_BLAS_WORK``) so that OpenBLAS runs them on the calling thread: a
+  ``*_many`` batch then runs one product per numba thread and nothing spawns threads of its own.
 * Hot loops index 1-D views from 0 (``row = a[lo:hi]; row[j]``; a 1-D slice of a C array stays
   C-contiguous in numba): LLVM can then prove every index non-negative, drop numba's negative-index
   wraparound and vectorise. An offset index (``a[off + j]``) kept the loops scalar, about 4x slower.
@@ -41,7 +48,8 @@ The paper's aligner (``progress_*``): ``D[0, j] = c[0, j]`` for ``j = 0`` only (
 an open beginning), then ``D[i, j] = c[i, j] + min(D[i-1, k] for |k - j| <= s)``: each query frame is
 matched to exactly one expert frame, the expert index moves at most ``s`` (``max_step``) frames back or
 forward per query frame, and the path may end anywhere (open end). The window minimum is a sparse table
-of vectorised passes (``window_min``). Ties go to the lowest expert index.
+of vectorised passes (``sparse_table``); streaming keeps all experts' rows side by side with ``s``
+infinities between them, so one table per frame serves every expert. Ties go to the lowest expert index.
 """
 
 from __future__ import annotations
@@ -70,6 +78,7 @@ __all__ = [
     "progress_many",
     "progress_online_step",
     "sparse_table",
+    "transpose_into",
     "padded_offsets",
     "progress_pair",
     "progress_path_cost",
@@ -823,6 +832,16 @@ def progress_online_step(x, yt, eoff, poff, s, state, first, open_begin, lc, buf
         j = _argmin(row)
         out_idx[e] = j
         out_cost[e] = row[j]
+
+
+@njit(cache=True, nogil=True)
+def transpose_into(src, dst, start):
+    """``dst[:, start:start + N] = src.T`` for a (N, d) ``src``, converting to the dtype of ``dst`` (a
+    plain loop: numpy's strided, converting transpose was 10x slower)."""
+    for j in range(src.shape[0]):
+        row = src[j]
+        for k in range(row.shape[0]):
+            dst[k, start + j] = row[k]
 
 
 @njit(cache=True, nogil=True)
