@@ -26,7 +26,15 @@ import numpy as np
 
 from foldlab.errors import FoldlabError
 
-__all__ = ["AlarmStream", "OffTrackAlarm", "alarm_roc", "alarm_table", "off_track_frames", "session_alarm"]
+__all__ = [
+    "ALARM_SCENARIOS",
+    "AlarmStream",
+    "OffTrackAlarm",
+    "alarm_roc",
+    "alarm_table",
+    "off_track_frames",
+    "session_alarm",
+]
 
 
 class OffTrackAlarm:
@@ -161,22 +169,27 @@ class AlarmStream:
         return bool(self.alarm.off_track(np.array([score]))[0])
 
 
+#: The scenarios whose off-track frames the alarm is judged on (docs/EVALUATION.md): no real progress is
+#: possible from what the hands do there. Unfolding (fold_unfold, fold_redo) is real change, not judged.
+ALARM_SCENARIOS = ("fake_fold", "random_motion", "empty_table", "quality_large", "other_method")
+
+
 def off_track_frames(demo: Any) -> np.ndarray | None:
     """Ground truth from a demo's meta.json ``off_track`` spans (inclusive), or None when it has none."""
-    spans = (demo.meta or {}).get("off_track")
-    if spans is None:
-        return None
-    mask = np.zeros(demo.num_frames, dtype=bool)
-    for span in spans:
-        mask[int(span["start"]) : int(span["end"]) + 1] = True
-    return mask
+    from foldlab.data.synth import off_track_mask
+
+    return off_track_mask(demo.meta or {}, demo.num_frames)
 
 
 def alarm_roc(
-    alarm: OffTrackAlarm, scored: Sequence[tuple[Any, np.ndarray]], nominal: str = "nominal"
+    alarm: OffTrackAlarm,
+    scored: Sequence[tuple[Any, np.ndarray]],
+    nominal: str = "nominal",
+    scenarios: Sequence[str] | None = ALARM_SCENARIOS,
 ) -> dict[str, Any]:
-    """ROC AUC of off-track frames (the ``off_track`` spans of demos that have them) against the frames of
-    ``nominal`` demos, and the false-alarm rate on those nominal frames at the calibrated threshold.
+    """ROC AUC of off-track frames (the ``off_track`` spans of the demos of ``scenarios``; None: of every
+    demo that has them) against the frames of ``nominal`` demos, and the false-alarm rate on those nominal
+    frames at the calibrated threshold.
 
     ``scored``: (demo, scores) pairs, e.g. the test split's demos with :meth:`OffTrackAlarm.scores`.
     """
@@ -187,6 +200,8 @@ def alarm_roc(
         scenario = (demo.meta or {}).get("scenario")
         if scenario == nominal:
             on.append(s)
+            continue
+        if scenarios is not None and scenario not in scenarios:
             continue
         mask = off_track_frames(demo)
         if mask is not None and mask.any():

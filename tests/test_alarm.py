@@ -82,3 +82,59 @@ def test_bad_options_are_clear_errors(alarm: OffTrackAlarm) -> None:
         OffTrackAlarm(alarm.estimator, window=0)
     with pytest.raises(FoldlabError, match="threshold"):
         OffTrackAlarm(alarm.estimator, reference=1.0).off_track(np.zeros(3))
+
+
+@pytest.fixture(scope="module")
+def bar_data(tmp_path_factory: pytest.TempPathFactory):
+    """test_evaluate's bar dataset, with the fake-fold demo's frames after its last real progress marked
+    off track in meta.json (the ground truth the generator writes)."""
+    import json
+
+    from test_evaluate import write_bar_dataset
+
+    root = write_bar_dataset(tmp_path_factory.mktemp("bar-alarm") / "data")
+    meta = root / "t_fake" / "meta.json"
+    info = json.loads(meta.read_text())
+    info["off_track"] = [{"start": 15, "end": 29}]
+    meta.write_text(json.dumps(info))
+    return root
+
+
+@pytest.fixture(scope="module")
+def ckpt(bar_data, tmp_path_factory: pytest.TempPathFactory):
+    from test_evaluate import train_tiny_checkpoint
+
+    base = tmp_path_factory.getbasetemp() / "tiny-ckpt"
+    return base / "tiny.ckpt" if (base / "tiny.ckpt").is_file() else train_tiny_checkpoint(bar_data, base)
+
+
+def test_evaluation_monitor_and_progress_carry_the_alarm(ckpt, bar_data, tmp_path) -> None:
+    import csv
+    import json
+
+    from foldlab.cli import main
+
+    out = tmp_path / "eval"
+    assert main(["evaluate", "--ckpt", str(ckpt), "--data", str(bar_data), "--out", str(out), "--no-plots",
+                 "--probe-demos", "0", "--alarm-rate", "0.1"]) == 0
+    result = json.loads((out / "metrics.json").read_text())
+    alarm = result["alarm"]
+    assert alarm["rate"] == 0.1 and alarm["threshold"] is not None
+    assert alarm["off_track_frames"] == 15 and alarm["on_track_frames"] == 30 + 36  # the two nominal demos
+    assert 0.0 <= alarm["roc_auc"] <= 1.0 and 0.0 <= alarm["false_alarm_rate"] <= 1.0
+    assert "Off-track alarm" in (out / "report.md").read_text()
+    assert "final_progress" in result["rows"]["nominal"]["method"]
+
+    demo = bar_data / "t_fake"
+    videos = sorted(str(p) for p in demo.glob("*.mp4"))
+    table = tmp_path / "monitor.csv"
+    assert main(["monitor", "--ckpt", str(ckpt), "--data", str(bar_data), "--source", *videos, "--quiet",
+                 "--csv", str(table), "--alarm-rate", "0.1"]) == 0
+    rows = list(csv.DictReader(open(table)))
+    assert len(rows) == 30 and {"alarm_score", "off_track"} <= set(rows[0])
+    assert all(r["off_track"] in ("0", "1") for r in rows)
+
+    assert main(["progress", "--ckpt", str(ckpt), "--data", str(bar_data), str(demo), "--out",
+                 str(tmp_path / "progress"), "--alarm-rate", "0.1"]) == 0
+    header = (tmp_path / "progress" / "t_fake_progress.csv").read_text().splitlines()[0]
+    assert header.endswith("alarm_score,off_track")

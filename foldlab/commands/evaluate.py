@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from foldlab.commands.options import (
+    add_alarm_option,
     add_model_options,
     add_output_options,
     add_scoring_options,
@@ -42,6 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="train demos embedded for probe_r2 / phase_acc (default: 20; 0 switches them off)",
     )
     add_scoring_options(parser)
+    add_alarm_option(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
             plots=not args.no_plots,
             max_plots=args.max_plots,
             probe_demos=args.probe_demos,
+            alarm_rate=args.alarm_rate,
         )
         result = evaluate_checkpoint(
             args.ckpt,

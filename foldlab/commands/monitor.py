@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 
 from foldlab.commands.options import (
+    add_alarm_option,
     add_input_options,
     add_model_options,
     add_output_options,
     add_scoring_options,
     apply_threads,
     guarded,
+    open_alarm,
     options_from_args,
     trust_of,
     write_json,
@@ -67,6 +69,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="waits of --frame-timeout before the monitor gives up on a stalled camera (default: 3)",
     )
     add_scoring_options(parser)
+    add_alarm_option(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
             options=options_from_args(args),
             trust=trust_of(args),
         )
+        alarm = open_alarm(session, args)
         out = Path(args.out) if args.out else None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
@@ -102,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"monitoring {', '.join(args.source)} as camera(s) {', '.join(session.cameras)} against "
             f"{len(session.expert_embeddings)} experts on {hardware_string(args.device)}"
+            + (f"; off-track alarm at a {alarm.rate:.0%} false-alarm rate" if alarm is not None else "")
         )
         summary = monitor(
             session,
@@ -116,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
             plot_out=plot_out,
             frame_timeout=args.frame_timeout or None,
             frame_retries=args.frame_retries,
+            alarm=alarm,
         )
         print(summary.report())
         if json_out:

@@ -157,6 +157,29 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_alarm_option(parser: argparse.ArgumentParser, default: float | None = 0.05) -> None:
+    """``--alarm-rate``: the off-track alarm's false-alarm rate, calibrated on the dataset's val split."""
+    parser.add_argument(
+        "--alarm-rate", type=float, default=default, metavar="RATE",
+        help="off-track alarm: the fraction of normal (val split) frames allowed to raise it "
+             f"(default: {default}; 0 switches the alarm off)",
+    )
+
+
+def open_alarm(session: Any, args: argparse.Namespace) -> Any:
+    """The session's off-track alarm at ``--alarm-rate`` (None when off or nothing to calibrate it on)."""
+    rate = getattr(args, "alarm_rate", None)
+    if not rate:
+        return None
+    from foldlab.alarm import session_alarm
+
+    alarm = session_alarm(session, rate)
+    if alarm is None:
+        print("off-track alarm: off (no val demos to calibrate it on; a bundle carries none)",
+              file=sys.stderr)
+    return alarm
+
+
 def options_from_args(args: argparse.Namespace, cls: type | None = None, **extra: Any) -> Any:
     """The scoring options (a :class:`foldlab.session.ScoringOptions`, or ``cls``) the command line gives."""
     from foldlab.session import ScoringOptions

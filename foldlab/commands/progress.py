@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 
 from foldlab.commands.options import (
+    add_alarm_option,
     add_input_options,
     add_model_options,
     add_output_options,
     add_scoring_options,
     apply_threads,
     guarded,
+    open_alarm,
     options_from_args,
     trust_of,
     write_json,
@@ -41,6 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--video-out", metavar="FILE.mp4", help="also write the video with a progress bar drawn on it"
     )
     add_scoring_options(parser)
+    add_alarm_option(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,7 +65,10 @@ def run(args: argparse.Namespace) -> int:
             options=options_from_args(args),
             trust=trust_of(args),
         )
-        result = progress_of(session, recording, args.out, n_points=args.points, video_out=args.video_out)
+        alarm = open_alarm(session, args)
+        result = progress_of(
+            session, recording, args.out, n_points=args.points, video_out=args.video_out, alarm=alarm
+        )
         p = result.progress
         if args.json:
             write_json(
@@ -71,15 +77,18 @@ def run(args: argparse.Namespace) -> int:
                     "fps": result.fps,
                     "cameras": result.cameras,
                     "progress": p,
+                    "off_track": result.off_track,
                     "files": result.files,
                 },
                 args.json,
             )
             if args.json == "-":
                 return 0
+        flags = result.off_track
+        flagged = "" if flags is None else f"; off-track alarm on {int(flags.sum())} frames"
         print(
             f"{recording.id}: {p.size} frames at {result.fps:g} fps, cameras {', '.join(result.cameras)}; "
-            f"progress {p[0]:.3f} -> {p[-1]:.3f} (max {p.max():.3f})"
+            f"progress {p[0]:.3f} -> {p[-1]:.3f} (max {p.max():.3f}){flagged}"
         )
         for kind, path in result.files.items():
             print(f"  {kind}: {path}")

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from foldlab.alarm import alarm_roc, session_alarm
 from foldlab.data import Demo, DemoIndex
 from foldlab.embed import Embedder
 from foldlab.evaluate import baselines as _baselines
@@ -37,7 +38,7 @@ from foldlab.evaluate.metrics import GT_METRICS, PROGRESS_METRICS
 from foldlab.evaluate.options import EvalOptions, EvaluationError
 from foldlab.evaluate.plots import plot_demo
 from foldlab.evaluate.report import ALL_ROW, safe_name, write_outputs, write_report
-from foldlab.evaluate.verdicts import canonical_scenario, verdict
+from foldlab.evaluate.verdicts import canonical_scenario, cross_verdicts, verdict
 from foldlab.outputs import progress_bar
 from foldlab.session import Session, load_index_for, open_session, session_for
 
@@ -148,6 +149,7 @@ class _Scored:
     embeddings: dict[str, np.ndarray] = field(default_factory=dict)
     predictions: dict[str, np.ndarray] = field(default_factory=dict)
     bands: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    off_track: dict[str, np.ndarray] = field(default_factory=dict)  # the alarm's flags per frame
     seconds: float = 0.0
     frames: int = 0
 
@@ -189,6 +191,16 @@ def _score(session: Session, demos: Sequence[Demo], bl: Mapping[str, Any], optio
     return scored
 
 
+def _alarm(session: Session, demos: Sequence[Demo], scored: _Scored, options: EvalOptions) -> dict[str, Any]:
+    """The off-track alarm calibrated on val, scored on ``demos``: ROC AUC and false-alarm rate."""
+    alarm = session_alarm(session, options.alarm_rate)
+    if alarm is None:
+        return {"note": "no val demos to calibrate the off-track alarm on"}
+    pairs = [(d, alarm.scores(scored.embeddings[d.id])) for d in demos]
+    scored.off_track.update((d.id, alarm.off_track(s)) for d, s in pairs)
+    return alarm_roc(alarm, pairs)
+
+
 def _label_notes(per_demo: Sequence[Mapping[str, Any]], split: str) -> tuple[int, list[str]]:
     labelled = sum(r["labelled"] for r in per_demo)
     if labelled == 0:
@@ -222,7 +234,10 @@ def evaluate_session(session: Session, out: str | Path, options: EvalOptions | N
     labelled, label_notes = _label_notes(scored.per_demo, options.split)
     notes += label_notes
     rows = _rows(scored.per_demo, list(bl))
+    means = {s: _means(r["method"]) for s, r in rows.items() if s != ALL_ROW}
+    cross = {name: v.to_dict() for name, v in cross_verdicts(means).items()}
     embedding = embedding_metrics(session.embedder, index, demos, scored.embeddings, options, notes)
+    alarm = _alarm(session, demos, scored, options)
     first = demos[0]
     cost = cost_figures(
         session, first, scored.embeddings[first.id], options.cost_frames, scored.seconds, scored.frames
@@ -237,6 +252,7 @@ def evaluate_session(session: Session, out: str | Path, options: EvalOptions | N
                     scored.predictions[d.id],
                     n_points=options.plot_points,
                     band=scored.bands[d.id],
+                    off_track=scored.off_track.get(d.id),
                 )
             )
             for d in progress_bar(shown, "plots", len(shown), options.progress_bar)
@@ -258,7 +274,9 @@ def evaluate_session(session: Session, out: str | Path, options: EvalOptions | N
         "options": options.record(),
         "baselines": list(bl),
         "rows": rows,
+        "cross_verdicts": cross,
         "band": band_summary(rows, session.estimator.band_level),
+        "alarm": alarm,
         "embedding": embedding,
         "cost": cost,
         "notes": notes,

@@ -41,7 +41,10 @@ __all__ = [
 ]
 
 #: The per-demo progress metrics, in the order every table shows them; GT_METRICS need ``progress.csv``.
-PROGRESS_METRICS = ("spearman", "kendall", "mae", "final_err", "voc", "rise_after_progress", "drop_from_peak")
+PROGRESS_METRICS = (
+    "spearman", "kendall", "mae", "final_err", "voc", "rise_after_progress", "drop_from_peak",
+    "final_progress",
+)
 GT_METRICS = ("spearman", "kendall", "mae", "final_err", "rise_after_progress")
 #: The embedding metrics (TCC's and the linear probes).
 EMBEDDING_METRICS = ("align_kendall", "cycle_consistency", "probe_r2", "phase_acc")
@@ -55,6 +58,7 @@ HIGHER_IS_BETTER: dict[str, bool] = {
     "voc": True,
     "rise_after_progress": False,
     "drop_from_peak": True,
+    "final_progress": True,
     "align_kendall": True,
     "cycle_consistency": True,
     "probe_r2": True,
@@ -143,9 +147,17 @@ def drop_from_peak(pred: np.ndarray, fraction: float = 0.05) -> float:
     return float(np.max(p) - np.mean(p[-k:]))
 
 
+def final_progress(pred: np.ndarray, fraction: float = 0.05) -> float:
+    """The prediction at the end (mean over the last ``fraction`` of frames): the task-quality cases compare
+    it across scenarios (a worse result should end lower)."""
+    p = np.asarray(pred, dtype=np.float64).ravel()
+    return float(np.mean(p[-_tail(p.size, fraction) :]))
+
+
 def progress_metrics(pred: np.ndarray, true: np.ndarray | None) -> dict[str, float]:
-    """Every per-demo progress metric: ``voc`` and ``drop_from_peak`` always, the rest given ``true``."""
-    out = {"voc": voc(pred), "drop_from_peak": drop_from_peak(pred)}
+    """Every per-demo progress metric: ``voc``, ``drop_from_peak`` and ``final_progress`` always, the rest
+    given ``true``."""
+    out = {"voc": voc(pred), "drop_from_peak": drop_from_peak(pred), "final_progress": final_progress(pred)}
     if true is not None:
         out.update(
             spearman=spearman(pred, true),

@@ -25,6 +25,7 @@ class EvalOptions(ScoringOptions):
     probe_demos: train demos embedded for ``probe_r2``/``phase_acc`` (a seeded sample; 0 switches them off).
     pairs: demo pairs sampled for ``align_kendall``/``cycle_consistency``.
     cost_frames: frames of the first demo timed for the cost figures.
+    alarm_rate: the off-track alarm's false-alarm rate, calibrated on the val split (:mod:`foldlab.alarm`).
     """
 
     error: ClassVar[type[FoldlabError]] = EvaluationError
@@ -37,5 +38,6 @@ class EvalOptions(ScoringOptions):
     probe_demos: int = 20
     pairs: int = 100
     cost_frames: int = 100
+    alarm_rate: float = 0.05
     seed: int = 0
     progress_bar: bool | None = None  # None: shown on a terminal only

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -128,6 +128,15 @@ def _ring_positions(xy: np.ndarray, points: Sequence[int]) -> list[tuple[float, 
     return places
 
 
+def _shade_spans(ax: Any, x: np.ndarray, flags: np.ndarray) -> None:
+    """Grey spans over the frames where ``flags`` is set, one legend entry for all of them."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(np.int8), [0]])))
+    step = x[1] - x[0] if x.size > 1 else 1.0
+    for k, (start, stop) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
+        ax.axvspan(x[start] - step / 2, x[stop - 1] + step / 2, color="0.5", alpha=0.2, lw=0,
+                   label="off-track alarm" if k == 0 else None)
+
+
 def plot_progress(
     path: str | Path,
     predicted: np.ndarray,
@@ -140,10 +149,12 @@ def plot_progress(
     fps: float | None = None,
     title: str | None = None,
     band: tuple[np.ndarray, np.ndarray] | None = None,
+    off_track: np.ndarray | None = None,
 ) -> Path:
     """Predicted (and true) progress against time, with frames shown at ``points`` (default: the biggest
     changes of the prediction, as in the paper's Fig. 7). ``frames`` is (T, H, W, 3) uint8 RGB of one camera;
-    ``band`` (lower, upper), each (T,), is shaded around the prediction (the confidence band)."""
+    ``band`` (lower, upper), each (T,), is shaded around the prediction (the confidence band); ``off_track``
+    (T,) bool shades the spans the off-track alarm flagged."""
     pred = np.asarray(predicted, dtype=np.float64).ravel()
     T = pred.size
     x = np.arange(T) / fps if fps else np.arange(T)
@@ -153,6 +164,8 @@ def plot_progress(
         ax.plot(x, np.asarray(true).ravel(), color="0.2", lw=2, label="true progress")
     for name, curve in (baselines or {}).items():
         ax.plot(x, np.asarray(curve).ravel(), ls="--", lw=1, label=f"{name} baseline")
+    if off_track is not None:
+        _shade_spans(ax, x, np.asarray(off_track, dtype=bool).ravel())
     if band is not None:
         lo, hi = (np.asarray(b, dtype=np.float64).ravel() for b in band)
         ax.fill_between(x, lo, hi, color="tab:red", alpha=0.18, lw=0, label="confidence band")
@@ -243,6 +256,7 @@ def plot_demo(
     *,
     n_points: int = 5,
     band: tuple[np.ndarray, np.ndarray] | None = None,
+    off_track: np.ndarray | None = None,
 ) -> Path:
     """``plot_progress`` of one dataset demo: its first camera's frames at the biggest changes (only those
     are decoded), its true progress when labelled, the ``time`` baseline and the confidence ``band``."""
@@ -264,5 +278,6 @@ def plot_demo(
         points=points,
         fps=demo.fps,
         band=band,
+        off_track=off_track,
         title=f"{demo.id}" + (f" ({scenario})" if scenario else "") + f", camera {cam}",
     )

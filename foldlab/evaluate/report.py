@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from foldlab.alarm import alarm_table
 from foldlab.atomic import atomic_open, atomic_write_text, atomic_write_with
 from foldlab.evaluate.metrics import EMBEDDING_METRICS, PROGRESS_METRICS
 from foldlab.evaluate.verdicts import RULE_TEXT, rule_for
@@ -121,6 +122,16 @@ def _scenario_table(rows: Mapping[str, Mapping[str, Any]]) -> list[str]:
     return lines
 
 
+def _cross_table(cross: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """The verdicts that compare scenarios (e.g. quality_rank), one line each."""
+    lines = []
+    for name, v in cross.items():
+        status = {"pass": "**pass**", "fail": "**FAIL**"}.get(v["status"], v["status"])
+        why = f" ({'; '.join(v['reasons'])})" if v.get("reasons") else ""
+        lines.append(f"- {name}: {status}: {v.get('rule_text', '')}{why}")
+    return ["Across scenarios:", "", *lines] if lines else []
+
+
 def _baseline_table(rows: Mapping[str, Mapping[str, Any]], names: Sequence[str]) -> list[str]:
     lines = [
         "## Every baseline",
@@ -200,8 +211,10 @@ def write_report(result: Mapping[str, Any], path: str | Path) -> Path:
     sections = [
         _header(result),
         _scenario_table(rows),
+        _cross_table(result.get("cross_verdicts") or {}),
         _baseline_table(rows, result["baselines"]),
         _band_table(result.get("band") or {}),
+        ["## Off-track alarm", "", *alarm_table(result.get("alarm") or {})],
         ["## Embedding", "", "| metric | value |", "|---|---|"]
         + [f"| {k} | {fmt(emb.get(k))} |" for k in EMBEDDING_METRICS],
         _cost_table(result.get("cost", {})),

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from foldlab.alarm import OffTrackAlarm
 from foldlab.errors import FoldlabError
 from foldlab.progress import ProgressStream
 from foldlab.session import Session
@@ -50,6 +51,9 @@ class MonitorSummary:
     skipped_frames: int = 0
     #: why the stream was given up on before its end (which camera stalled); None when it ran to its end
     stopped: str | None = None
+    #: the off-track alarm's score and flag per frame (empty when the monitor runs without an alarm)
+    alarm_score: list[float] = field(default_factory=list)
+    off_track: list[bool] = field(default_factory=list)
 
     @property
     def status(self) -> int:
@@ -91,6 +95,7 @@ class MonitorSummary:
             "corrupt_frames": dict(self.corrupt_frames),
             "skipped_frames": self.skipped_frames,
             "stopped": self.stopped,
+            "off_track_frames": int(sum(self.off_track)) if self.alarm_score else None,
         }
 
     def report(self) -> str:
@@ -115,6 +120,10 @@ class MonitorSummary:
                 f"  corrupt frames: {each or 'none'} (replaced by the camera's previous frame); "
                 f"{self.skipped_frames} frame(s) skipped"
             )
+        if self.alarm_score:
+            flagged = [t for t, f in enumerate(self.off_track) if f]
+            first = f", first at frame {flagged[0]}" if flagged else ""
+            lines.append(f"  off-track alarm: {len(flagged)} of {self.frames} frames flagged{first}")
         if self.stopped:
             lines.append(f"  STOPPED EARLY: {self.stopped}")
         return "\n".join(lines)
@@ -135,6 +144,7 @@ def monitor(
     warmup: bool = True,
     frame_timeout: float | None = 5.0,
     frame_retries: int = 3,
+    alarm: OffTrackAlarm | None = None,
 ) -> MonitorSummary:
     """Stream ``sources`` (one per camera, in the session's camera order) through ``session``
     (:func:`foldlab.session.open_session`), printing one line per ``every`` frames through ``echo``.
@@ -146,13 +156,17 @@ def monitor(
     for ``frame_retries`` more times; then the run ends, the summary's ``stopped`` says which camera and its
     ``status`` is ``STALLED_STATUS``. A corrupt frame is reported and replaced by that camera's previous
     frame (:class:`foldlab.tools.sources.CameraSet`). ``frame_timeout=None`` waits for ever, without threads.
+
+    ``alarm`` (calibrated, :func:`foldlab.alarm.session_alarm`) scores every frame; a flagged frame's line
+    ends with ``OFF TRACK`` and the CSV gains ``alarm_score`` and ``off_track`` columns.
     """
     opened = [open_source(s) for s in sources]
     names = list(session.cameras) if len(session.cameras) == len(opened) else None
     cameras = CameraSet(opened, names, timeout=frame_timeout, retries=frame_retries)
     try:
         return _run(
-            session, cameras, realtime, max_frames, target_fps, fps, echo, every, csv_out, plot_out, warmup
+            session, cameras, realtime, max_frames, target_fps, fps, echo, every, csv_out, plot_out, warmup,
+            alarm,
         )
     finally:
         cameras.close()
@@ -170,6 +184,7 @@ def _run(
     csv_out: str | Path | None,
     plot_out: str | Path | None,
     warmup: bool,
+    alarm: OffTrackAlarm | None,
 ) -> MonitorSummary:
     rate = fps or next((s.fps for s in cameras.sources if s.fps), None)
     if realtime and rate is None:
@@ -184,17 +199,24 @@ def _run(
         if first is not None:
             session.stream().update(session.embedder.embed_images(np.stack(_same_size(first))))
     stream = session.stream()
+    alarm_stream = alarm.stream() if alarm is not None else None
     start = time.perf_counter()
     t = 0
-    with _FrameLog(csv_out) as log:
+    with _FrameLog(csv_out, alarm is not None) as log:
         while max_frames is None or t < max_frames:
             if realtime:
                 time.sleep(max(0.0, start + t / rate - time.perf_counter()))
             frame = _one_frame(session, cameras, stream)
             if frame is None:  # a stream ended, or a camera stalled (cameras.stopped)
                 break
-            p, ms, done = frame
+            p, ms, done, emb = frame
             lower, upper = _band(stream)
+            flag = None
+            if alarm_stream is not None:
+                score = alarm_stream.update(emb, stream.last)
+                flag = alarm_stream.off_track(score)
+                summary.alarm_score.append(score)
+                summary.off_track.append(flag)
             summary.progress.append(p)
             summary.lower.append(lower)
             summary.upper.append(upper)
@@ -202,9 +224,9 @@ def _run(
                 summary.latency_ms.setdefault(k, []).append(v)
             if realtime and rate and done > start + (t + 1) / rate:
                 summary.late_frames += 1
-            log.write(t, p, lower, upper, ms)
-            if echo is not None and t % max(1, every) == 0:
-                echo(_line(t, rate, p, lower, upper, ms))
+            log.write(t, p, lower, upper, ms, summary.alarm_score[-1] if flag is not None else None, flag)
+            if echo is not None and (t % max(1, every) == 0 or flag):
+                echo(_line(t, rate, p, lower, upper, ms) + ("  OFF TRACK" if flag else ""))
             t += 1
     summary.wall_s = time.perf_counter() - start
     _finish(summary, cameras, plot_out, rate)
@@ -213,8 +235,9 @@ def _run(
 
 def _one_frame(
     session: Session, cameras: CameraSet, stream: ProgressStream
-) -> tuple[float, dict[str, float], float] | None:
-    """Read, embed and score one frame of every camera: (progress, ms per stage, when it was done)."""
+) -> tuple[float, dict[str, float], float, np.ndarray] | None:
+    """Read, embed and score one frame of every camera: (progress, ms per stage, when it was done, the
+    frame's embeddings)."""
     from foldlab.evaluate.cost import split_stream_time
 
     t0 = time.perf_counter()
@@ -232,7 +255,7 @@ def _one_frame(
         ms["align"], ms["fuse"] = 1000 * split[0], 1000 * split[1]
     else:
         ms["align+fuse"] = 1000 * (t3 - t2)
-    return p, ms, t3
+    return p, ms, t3, emb
 
 
 def _line(t: int, rate: float | None, p: float, lower: float, upper: float, ms: dict[str, float]) -> str:
@@ -247,8 +270,9 @@ def _line(t: int, rate: float | None, p: float, lower: float, upper: float, ms: 
 class _FrameLog:
     """The per-frame CSV (frame, progress, band, latencies), when asked for; closed however the run ends."""
 
-    def __init__(self, path: str | Path | None) -> None:
+    def __init__(self, path: str | Path | None, alarm: bool = False) -> None:
         self.path = Path(path) if path is not None else None
+        self.alarm = alarm
         self._file: Any = None
         self._writer: Any = None
 
@@ -259,14 +283,17 @@ class _FrameLog:
             self._writer = csv.writer(self._file)
             self._writer.writerow(
                 ["frame", "progress", "band_lower", "band_upper"] + [f"{k}_ms" for k in STAGES]
+                + (["alarm_score", "off_track"] if self.alarm else [])
             )
         return self
 
-    def write(self, t: int, p: float, lower: float, upper: float, ms: dict[str, float]) -> None:
+    def write(self, t: int, p: float, lower: float, upper: float, ms: dict[str, float],
+              score: float | None = None, flag: bool | None = None) -> None:
         if self._writer is not None:
             self._writer.writerow(
                 [t, f"{p:.6f}", f"{lower:.6f}", f"{upper:.6f}"]
                 + [f"{ms.get(k, math.nan):.3f}" for k in STAGES]
+                + ([f"{score:.4f}", int(bool(flag))] if self.alarm else [])
             )
 
     def __exit__(self, *exc: object) -> None:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from foldlab.alarm import OffTrackAlarm
 from foldlab.atomic import atomic_open
 from foldlab.data import Demo, frame_files, read_demo_folder, read_demo_frames, read_frames, read_recording
 from foldlab.errors import FoldlabError
@@ -32,6 +33,7 @@ class ProgressResult:
     fps: float
     files: dict[str, Path] = field(default_factory=dict)
     cameras: list[str] = field(default_factory=list)
+    off_track: np.ndarray | None = None  # (T,) bool: the off-track alarm's flags, when it ran
 
 
 def resolve_inputs(inputs: Sequence[str | Path], fps: float | None = None) -> Demo:
@@ -68,17 +70,23 @@ def progress_of(
     *,
     n_points: int = 5,
     video_out: str | Path | None = None,
+    alarm: OffTrackAlarm | None = None,
 ) -> ProgressResult:
     """Score ``recording`` with ``session`` (:func:`foldlab.session.open_session`); write
-    ``<name>_progress.csv``, ``<name>_progress.png`` and, with ``video_out``, the annotated video."""
+    ``<name>_progress.csv``, ``<name>_progress.png`` and, with ``video_out``, the annotated video.
+    With a calibrated ``alarm`` the CSV gains ``alarm_score``/``off_track`` and the plot shades the spans."""
     from foldlab.evaluate.plots import choose_points, plot_progress
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     frames = read_demo_frames(recording, size=session.embedder.image_size)
-    pred = session.score_frames(frames)
+    emb = session.embed(frames)
+    pred = session.score_embeddings(emb)
+    scores = alarm.scores(emb) if alarm is not None else None
+    flags = alarm.off_track(scores) if alarm is not None else None
     T, fps = recording.num_frames, recording.fps
-    files: dict[str, Path] = {"csv": _write_csv(out / f"{recording.id}_progress.csv", pred, recording)}
+    csv_path = out / f"{recording.id}_progress.csv"
+    files: dict[str, Path] = {"csv": _write_csv(csv_path, pred, recording, scores, flags)}
     points = choose_points(pred, n_points, mode="changes")
     first = next(iter(recording.cameras.values()))
     thumbs = read_frames(first, indices=points)
@@ -91,22 +99,27 @@ def progress_of(
         frames=shown,
         points=points,
         fps=fps,
+        off_track=flags,
         title=f"{recording.id}: progress (frames at the biggest changes)",
     )
     if video_out is not None:
         files["video"] = write_progress_video(video_out, list(recording.cameras.values()), pred, fps, T)
-    return ProgressResult(pred, fps, files, list(recording.cameras))
+    return ProgressResult(pred, fps, files, list(recording.cameras), flags)
 
 
-def _write_csv(path: Path, pred: np.ndarray, recording: Demo) -> Path:
+def _write_csv(path: Path, pred: np.ndarray, recording: Demo, scores: np.ndarray | None = None,
+               flags: np.ndarray | None = None) -> Path:
     truth = recording.progress
     with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["frame", "time_s", "progress"] + (["true_progress"] if truth is not None else []))
+        w.writerow(["frame", "time_s", "progress"] + (["true_progress"] if truth is not None else [])
+                   + (["alarm_score", "off_track"] if scores is not None else []))
         for t in range(recording.num_frames):
             row = [t, f"{t / recording.fps:.4f}", f"{pred[t]:.6f}"]
             if truth is not None:
                 row.append(f"{truth[t]:.6f}")
+            if scores is not None and flags is not None:
+                row += [f"{scores[t]:.4f}", int(flags[t])]
             w.writerow(row)
     return path
 
