@@ -256,6 +256,8 @@ def session_embeddings(session: Any, demo: Any) -> np.ndarray:
 
 def alarm_table(report: dict[str, Any]) -> list[str]:
     """report.md lines for :func:`alarm_roc`'s result."""
+    if "note" in report:
+        return [report["note"]]
     if "roc_auc" not in report:
         return ["The off-track alarm: no off-track ground truth (meta.json `off_track`) in this split."]
     lines = [

@@ -80,7 +80,9 @@ def test_rise_after_progress_and_drop_from_peak() -> None:
 
 def test_progress_metrics_without_labels_has_only_label_free_ones() -> None:
     out = metrics.progress_metrics(np.linspace(0, 1, 10), None)
-    assert set(out) == {"voc", "drop_from_peak"}
+    assert set(out) == {"voc", "drop_from_peak", "final_progress"}
+    assert out["final_progress"] == 1.0  # the last 5% of 10 frames: the last frame
+    assert metrics.final_progress(np.r_[np.zeros(20), np.full(20, 0.5)]) == 0.5
     out = metrics.progress_metrics(np.linspace(0, 1, 10), np.linspace(0, 1, 10))
     assert {"spearman", "kendall", "mae", "final_err", "rise_after_progress"} <= set(out)
 

@@ -43,7 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="train demos embedded for probe_r2 / phase_acc (default: 20; 0 switches them off)",
     )
     add_scoring_options(parser)
-    add_alarm_option(parser)
+    add_alarm_option(parser, default=0.05)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -157,12 +157,12 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_alarm_option(parser: argparse.ArgumentParser, default: float | None = 0.05) -> None:
+def add_alarm_option(parser: argparse.ArgumentParser, default: float | None = None) -> None:
     """``--alarm-rate``: the off-track alarm's false-alarm rate, calibrated on the dataset's val split."""
+    state = f"default: {default}; 0 switches it off" if default else "off by default; e.g. 0.05"
     parser.add_argument(
         "--alarm-rate", type=float, default=default, metavar="RATE",
-        help="off-track alarm: the fraction of normal (val split) frames allowed to raise it "
-             f"(default: {default}; 0 switches the alarm off)",
+        help=f"off-track alarm: the fraction of normal (val split) frames allowed to raise it ({state})",
     )
 
 

@@ -193,6 +193,8 @@ def _score(session: Session, demos: Sequence[Demo], bl: Mapping[str, Any], optio
 
 def _alarm(session: Session, demos: Sequence[Demo], scored: _Scored, options: EvalOptions) -> dict[str, Any]:
     """The off-track alarm calibrated on val, scored on ``demos``: ROC AUC and false-alarm rate."""
+    if not options.alarm_rate:
+        return {"note": "off-track alarm switched off (alarm_rate 0)"}
     alarm = session_alarm(session, options.alarm_rate)
     if alarm is None:
         return {"note": "no val demos to calibrate the off-track alarm on"}
