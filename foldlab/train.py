@@ -15,6 +15,7 @@ adds:
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import zipfile
@@ -209,6 +210,7 @@ def build_cli(config: dict[str, Any], *, subcommand: str | None = None, run: boo
 
     With ``run=False`` (one Optuna trial, a notebook) nothing runs: ``cli.trainer.fit(cli.model,
     datamodule=cli.datamodule)`` is the caller's. ``subcommand`` runs that subcommand instead.
+    A config that does not parse prints a one-line reason and raises ``SystemExit(2)``, as jsonargparse does.
     """
     _prepare_environment()
     config = dict(config)
@@ -218,5 +220,8 @@ def build_cli(config: dict[str, Any], *, subcommand: str | None = None, run: boo
     saved, sys.argv = sys.argv, sys.argv[:1]
     try:
         return _cli_class()(args=args, run=run or subcommand is not None, **_cli_kwargs())
+    except argparse.ArgumentError as exc:  # the parser raises (for foldlab.cli); callers expect an exit
+        print(f"foldlab: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        raise SystemExit(2) from exc
     finally:
         sys.argv = saved
