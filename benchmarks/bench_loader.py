@@ -6,7 +6,7 @@
 (b) when ``foldlab.models.tcn`` is there: seconds per training step (Lightning ``Trainer.fit``) fed by the
     real loader versus by the same batches already in memory; the loader should cost under 10%.
 
-    .venv/bin/python benchmarks/bench_loader.py                      # synth "quick" dataset at data/bench-synth-quick
+    .venv/bin/python benchmarks/bench_loader.py    # synth "quick" dataset at data/bench-synth-quick
     .venv/bin/python benchmarks/bench_loader.py --source-size 256    # the same demos filmed at 256 px
     .venv/bin/python benchmarks/bench_loader.py --root DATA --size 64 --batches 40 --steps 30 --json out.json
 
@@ -82,16 +82,25 @@ def video_batch(index, spec: BatchSpec, size: int) -> dict[str, torch.Tensor]:
 
 def bench_frames(index, cache: FrameCache, args) -> dict:
     ids = index.splits["train"]
-    sampler = MultiViewBatchSampler({d: index.demos[d].num_frames for d in ids}, len(index.cameras),
-                                    args.demos, args.steps_per_demo, args.batches, seed=1)
+    sampler = MultiViewBatchSampler(
+        {d: index.demos[d].num_frames for d in ids},
+        len(index.cameras),
+        args.demos,
+        args.steps_per_demo,
+        args.batches,
+        seed=1,
+    )
     specs = list(sampler)
     B = sampler.batch_size
     plain = TimeContrastiveDataset(index, cache)
     augmented = TimeContrastiveDataset(index, cache, Augment(args.size))
     plain[specs[0]]  # map the arrays once
     out = {"batch_size": B, "batches": len(specs)}
-    for name, fn in (("cache", plain.__getitem__), ("cache+augment", augmented.__getitem__),
-                     ("video seek+decode", lambda s: video_batch(index, s, args.size))):
+    for name, fn in (
+        ("cache", plain.__getitem__),
+        ("cache+augment", augmented.__getitem__),
+        ("video seek+decode", lambda s: video_batch(index, s, args.size)),
+    ):
         n = len(specs) if name != "video seek+decode" else max(3, len(specs) // 4)
         t0 = time.perf_counter()
         for s in specs[:n]:
@@ -113,8 +122,14 @@ def bench_steps(index, cache: FrameCache, args) -> dict | None:
     ids = index.splits["train"]
 
     def loader(augment: bool, seed: int = 0):
-        sampler = MultiViewBatchSampler({d: index.demos[d].num_frames for d in ids}, len(index.cameras),
-                                        args.demos, args.steps_per_demo, args.steps, seed=seed)
+        sampler = MultiViewBatchSampler(
+            {d: index.demos[d].num_frames for d in ids},
+            len(index.cameras),
+            args.demos,
+            args.steps_per_demo,
+            args.steps,
+            seed=seed,
+        )
         ds = TimeContrastiveDataset(index, cache, Augment(args.size) if augment else None)
         return make_loader(ds, sampler, num_workers=args.workers)
 
@@ -141,15 +156,32 @@ def bench_steps(index, cache: FrameCache, args) -> dict | None:
         torch.manual_seed(0)
         model = TCNModule(backbone=args.backbone, image_size=args.size)
         clock = Clock()
-        trainer = L.Trainer(max_epochs=1, accelerator=args.accelerator, devices=1, logger=False,
-                            enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
-                            limit_val_batches=0, callbacks=[clock])
+        trainer = L.Trainer(
+            max_epochs=1,
+            accelerator=args.accelerator,
+            devices=1,
+            logger=False,
+            enable_checkpointing=False,
+            enable_progress_bar=False,
+            enable_model_summary=False,
+            limit_val_batches=0,
+            callbacks=[clock],
+        )
         trainer.fit(model, train_dataloaders=train_loader)
         # Medians over steps after the first (allocator and first-call costs), robust to a shared machine.
         wait, compute = np.median(clock.wait[1:]), np.median(clock.compute[1:])
-        return {"s_per_step": float(wait + compute), "s_wait_for_batch": float(wait), "s_compute": float(compute)}
+        return {
+            "s_per_step": float(wait + compute),
+            "s_wait_for_batch": float(wait),
+            "s_compute": float(compute),
+        }
 
-    out = {"steps": args.steps, "backbone": args.backbone, "accelerator": args.accelerator, "workers": args.workers}
+    out = {
+        "steps": args.steps,
+        "backbone": args.backbone,
+        "accelerator": args.accelerator,
+        "workers": args.workers,
+    }
     for augment in (False, True):
         in_memory = [b for b in loader(augment)]  # the very same batches, built beforehand
         mem = fit(torch.utils.data.DataLoader(in_memory, batch_size=None))
@@ -157,18 +189,29 @@ def bench_steps(index, cache: FrameCache, args) -> dict | None:
         key = "augment" if augment else "no_augment"
         # The wait for a batch is measured inside the same run as the step it delays, so it is robust to a
         # busy machine; the ratio of two runs' step times is not (it is printed too).
-        out[key] = {"loader": real, "in_memory": mem,
-                    "overhead": (real["s_wait_for_batch"] - mem["s_wait_for_batch"]) / real["s_compute"],
-                    "step_time_ratio": real["s_per_step"] / mem["s_per_step"]}
+        out[key] = {
+            "loader": real,
+            "in_memory": mem,
+            "overhead": (real["s_wait_for_batch"] - mem["s_wait_for_batch"]) / real["s_compute"],
+            "step_time_ratio": real["s_per_step"] / mem["s_per_step"],
+        }
     return out
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--root", type=Path, default=None,
-                   help="dataset (default: data/bench-synth-quick[-SOURCE_SIZE], generated when missing)")
-    p.add_argument("--source-size", type=int, default=None,
-                   help="frame side of the generated videos (default: the quick preset's 64; cameras are bigger)")
+    p.add_argument(
+        "--root",
+        type=Path,
+        default=None,
+        help="dataset (default: data/bench-synth-quick[-SOURCE_SIZE], generated when missing)",
+    )
+    p.add_argument(
+        "--source-size",
+        type=int,
+        default=None,
+        help="frame side of the generated videos (default: the quick preset's 64; cameras are bigger)",
+    )
     p.add_argument("--size", type=int, default=64, help="training resolution (the cache's)")
     p.add_argument("--demos", type=int, default=4)
     p.add_argument("--steps-per-demo", type=int, default=8)
@@ -177,7 +220,9 @@ def main() -> None:
     p.add_argument("--backbone", default="small_cnn")
     p.add_argument("--accelerator", default="cpu")
     p.add_argument("--workers", type=int, default=0)
-    p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (1 steadies a busy machine)")
+    p.add_argument(
+        "--threads", type=int, default=None, help="torch.set_num_threads (1 steadies a busy machine)"
+    )
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     if args.threads:
@@ -196,28 +241,37 @@ def main() -> None:
         build = time.perf_counter() - t0
         print(f"cache build at {args.size}px: {build:.2f} s ({frames / build:.0f} frames/s)")
         load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-        machine = (f"{platform.machine()}, {os.cpu_count()} CPUs, load average {load:.1f}, "
-                   f"torch threads {torch.get_num_threads()}")
+        machine = (
+            f"{platform.machine()}, {os.cpu_count()} CPUs, load average {load:.1f}, "
+            f"torch threads {torch.get_num_threads()}"
+        )
         print(machine)
-        result = {"machine": machine,
-                  "cache_build_s": build, "frames": bench_frames(index, cache, args)}
+        result = {"machine": machine, "cache_build_s": build, "frames": bench_frames(index, cache, args)}
         fr = result["frames"]
         print(f"(a) B={fr['batch_size']}:")
         for k in ("cache", "cache+augment", "video seek+decode"):
-            print(f"    {k:18s} {fr[k]['frames_per_s']:10.0f} frames/s  {fr[k]['ms_per_batch']:8.2f} ms/batch")
+            print(
+                f"    {k:18s} {fr[k]['frames_per_s']:10.0f} frames/s  {fr[k]['ms_per_batch']:8.2f} ms/batch"
+            )
         print(f"    cache vs video: {fr['speedup_cache_vs_video']:.1f}x")
         if args.steps > 0:
             steps = bench_steps(index, cache, args)
             if steps:
                 result["steps"] = steps
-                print(f"(b) {steps['backbone']} on {steps['accelerator']}, {args.steps} steps, workers={args.workers} "
-                      "(medians over steps):")
+                print(
+                    f"(b) {steps['backbone']} on {steps['accelerator']}, {args.steps} steps, "
+                    f"workers={args.workers} "
+                    "(medians over steps):"
+                )
                 for key in ("no_augment", "augment"):
                     s, real, mem = steps[key], steps[key]["loader"], steps[key]["in_memory"]
-                    print(f"    {key:10s} loader {1e3 * real['s_per_step']:8.1f} ms/step "
-                          f"(waiting for the batch {1e3 * real['s_wait_for_batch']:.1f}), in memory "
-                          f"{1e3 * mem['s_per_step']:8.1f} ms/step; loader overhead {100 * s['overhead']:+.1f}% "
-                          f"of the step (ratio of the runs' step times {s['step_time_ratio']:.2f})")
+                    print(
+                        f"    {key:10s} loader {1e3 * real['s_per_step']:8.1f} ms/step "
+                        f"(waiting for the batch {1e3 * real['s_wait_for_batch']:.1f}), in memory "
+                        f"{1e3 * mem['s_per_step']:8.1f} ms/step; "
+                        f"loader overhead {100 * s['overhead']:+.1f}% "
+                        f"of the step (ratio of the runs' step times {s['step_time_ratio']:.2f})"
+                    )
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
 

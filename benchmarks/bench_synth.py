@@ -28,10 +28,10 @@ sys.path.insert(0, str(ROOT))
 
 
 def main() -> int:
-    from foldlab.data.synth import generate
+    from foldlab.data.synth import PRESETS, generate
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="default", choices=["quick", "default"])
+    parser.add_argument("--preset", default="default", choices=list(PRESETS))
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--size", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
@@ -56,7 +56,8 @@ def main() -> int:
         f"{info['num_demos']} demos, {frames} frames x {len(info['cameras'])} cameras, {size_mb:.1f} MiB"
     )
     print(
-        f"seconds: {seconds:.1f}  ({frames / seconds:.0f} frames/s, {3 * frames / seconds:.0f} camera frames/s)"
+        f"seconds: {seconds:.1f}  ({frames / seconds:.0f} frames/s, "
+        f"{3 * frames / seconds:.0f} camera frames/s)"
     )
     return 0
 

@@ -2,7 +2,7 @@
 
 Also reports the miner's share of a step's time (target: under 5% at batch 64 time steps x 3 cameras).
 
-    python benchmarks/bench_train.py                      # CPU, short: small backbones at 64 px, big at 224 px
+    python benchmarks/bench_train.py         # CPU, short: small backbones at 64 px, big at 224 px
     python benchmarks/bench_train.py --backbones densenet121 --device cuda --amp --channels-last \\
         --big-batch 96 --steps 20                         # GPU, mixed precision (bf16), channels-last
 
@@ -69,15 +69,20 @@ def sync(device: torch.device) -> None:
 
 def bench(name: str, size: int, frames: int, args: argparse.Namespace, device: torch.device) -> dict:
     module = TCNModule(
-        backbone={"name": name, "freeze": args.freeze}, image_size=size, miner=args.miner,
-        channels_last=args.channels_last, eps_seconds=args.eps,
+        backbone={"name": name, "freeze": args.freeze},
+        image_size=size,
+        miner=args.miner,
+        channels_last=args.channels_last,
+        eps_seconds=args.eps,
     ).to(device)
     module.train()
     model, miner = module.model, module.miner
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-3)
     batch = make_batch(frames, args.cameras, size, device)
     amp_dtype = torch.bfloat16 if args.amp_dtype == "bf16" else torch.float16
-    scaler = torch.amp.GradScaler("cuda", enabled=args.amp and device.type == "cuda" and args.amp_dtype == "fp16")
+    scaler = torch.amp.GradScaler(
+        "cuda", enabled=args.amp and device.type == "cuda" and args.amp_dtype == "fp16"
+    )
     step_times, mine_times = [], []
     for i in range(args.warmup + args.steps):
         sync(device)
@@ -103,10 +108,19 @@ def bench(name: str, size: int, frames: int, args: argparse.Namespace, device: t
     mine = statistics.median(mine_times)
     b = batch["images"].shape[0]
     return {
-        "backbone": name, "size": size, "frames": b, "cameras": args.cameras,
-        "step_ms": 1e3 * step, "frames_per_s": b / step, "miner_ms": 1e3 * mine, "miner_pct": 100 * mine / step,
-        "triplets": len(triplets), "device": str(device), "amp": bool(args.amp),
-        "channels_last": bool(args.channels_last), "freeze": bool(args.freeze),
+        "backbone": name,
+        "size": size,
+        "frames": b,
+        "cameras": args.cameras,
+        "step_ms": 1e3 * step,
+        "frames_per_s": b / step,
+        "miner_ms": 1e3 * mine,
+        "miner_pct": 100 * mine / step,
+        "triplets": len(triplets),
+        "device": str(device),
+        "amp": bool(args.amp),
+        "channels_last": bool(args.channels_last),
+        "freeze": bool(args.freeze),
     }
 
 
@@ -116,12 +130,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--small-size", type=int, default=64, help="resolution for small_cnn / mobilenetv3_small")
     p.add_argument("--big-size", type=int, default=224, help="resolution for the paper's backbones (Table 1)")
     p.add_argument("--small-batch", type=int, default=48, help="frames per step, small backbones")
-    p.add_argument("--big-batch", type=int, default=6, help="frames per step, big backbones (CPU: keep small)")
+    p.add_argument(
+        "--big-batch", type=int, default=6, help="frames per step, big backbones (CPU: keep small)"
+    )
     p.add_argument("--cameras", type=int, default=3)
     p.add_argument("--steps", type=int, default=3, help="timed steps (median reported)")
     p.add_argument("--warmup", type=int, default=1)
-    p.add_argument("--miner", default="semi_hard", type=yaml.safe_load,
-                   help="a MINERS name or a YAML spec: '{name: semi_hard, positives: all}' (the quickstart's)")
+    p.add_argument(
+        "--miner",
+        default="semi_hard",
+        type=yaml.safe_load,
+        help="a MINERS name or a YAML spec: '{name: semi_hard, positives: all}' (the quickstart's)",
+    )
     p.add_argument("--eps", type=float, default=3.0, help="seconds")
     p.add_argument("--freeze", action="store_true", help="freeze the backbone (default: fine-tune it)")
     p.add_argument("--device", default="cpu")
@@ -129,8 +149,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--amp-dtype", choices=("bf16", "fp16"), default="bf16")
     p.add_argument("--channels-last", action="store_true")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
-    p.add_argument("--miner-check", action=argparse.BooleanOptionalAction, default=True,
-                   help="also time the miner's share at 64 time steps x --cameras with small_cnn at --small-size")
+    p.add_argument(
+        "--miner-check",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also time the miner's share at 64 time steps x --cameras with small_cnn at --small-size",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the results here")
     args = p.parse_args(argv)
     if args.threads:
@@ -145,22 +169,30 @@ def main(argv: list[str] | None = None) -> int:
         frames = args.small_batch if small else args.big_batch
         rows.append(bench(name, size, frames, args, device))
         r = rows[-1]
-        print(f"{name:>18} {size:>4}px  B={r['frames']:>3}  step {r['step_ms']:9.1f} ms  "
-              f"{r['frames_per_s']:8.1f} frames/s  miner {r['miner_ms']:6.2f} ms ({r['miner_pct']:.2f}%)", flush=True)
+        print(
+            f"{name:>18} {size:>4}px  B={r['frames']:>3}  step {r['step_ms']:9.1f} ms  "
+            f"{r['frames_per_s']:8.1f} frames/s  miner {r['miner_ms']:6.2f} ms ({r['miner_pct']:.2f}%)",
+            flush=True,
+        )
     check = None
     if args.miner_check:
         check = bench("small_cnn", args.small_size, 64 * args.cameras, args, device)
-        print(f"miner share at 64 steps x {args.cameras} cameras (B={check['frames']}, small_cnn "
-              f"{args.small_size}px): {check['miner_ms']:.2f} ms of {check['step_ms']:.1f} ms = "
-              f"{check['miner_pct']:.2f}% (target < 5%)")
+        print(
+            f"miner share at 64 steps x {args.cameras} cameras (B={check['frames']}, small_cnn "
+            f"{args.small_size}px): {check['miner_ms']:.2f} ms of {check['step_ms']:.1f} ms = "
+            f"{check['miner_pct']:.2f}% (target < 5%)"
+        )
     print("\n| backbone | px | frames/step | step ms | frames/s | miner ms | miner % |")
     print("|---|---|---|---|---|---|---|")
     for r in rows + ([check] if check else []):
-        print(f"| {r['backbone']} | {r['size']} | {r['frames']} | {r['step_ms']:.1f} | {r['frames_per_s']:.1f} "
-              f"| {r['miner_ms']:.2f} | {r['miner_pct']:.2f} |")
+        print(
+            f"| {r['backbone']} | {r['size']} | {r['frames']} | {r['step_ms']:.1f} | {r['frames_per_s']:.1f} "
+            f"| {r['miner_ms']:.2f} | {r['miner_pct']:.2f} |"
+        )
     if args.json:
-        args.json.write_text(json.dumps({"hardware": hardware(device), "rows": rows, "miner_check": check},
-                                        indent=2))
+        args.json.write_text(
+            json.dumps({"hardware": hardware(device), "rows": rows, "miner_check": check}, indent=2)
+        )
     return 0
 
 

@@ -81,7 +81,8 @@ def write_tiny_dataset(
             else:
                 write_video(d / f"{cam}{ext}", frames, fps)
         if meta:
-            (d / "meta.json").write_text(json.dumps({"fps": fps, "scenario": "nominal", "operator": f"op{k % 2}"}))
+            info = {"fps": fps, "scenario": "nominal", "operator": f"op{k % 2}"}
+            (d / "meta.json").write_text(json.dumps(info))
         if progress:
             with open(d / "progress.csv", "w", newline="") as f:
                 w = csv.writer(f)
@@ -119,5 +120,5 @@ def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture
 def make_dataset() -> Callable[..., Path]:
-    """The dataset writer, ``make_dataset(root, **options) -> root`` (options of :func:`write_tiny_dataset`)."""
+    """The dataset writer, ``make_dataset(root, **options) -> root`` (see :func:`write_tiny_dataset`)."""
     return write_tiny_dataset

@@ -37,7 +37,7 @@ def _type_checking(node: ast.AST) -> bool:
 
 
 def _imports(name: str, path: Path, modules: dict[str, Path]) -> tuple[set[str], set[str]]:
-    """(module-level, inside functions) foldlab modules that ``name`` imports; TYPE_CHECKING blocks skipped."""
+    """(module-level, in functions) foldlab modules that ``name`` imports; TYPE_CHECKING blocks skipped."""
     tree = ast.parse(path.read_text())
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
     skipped = {id(n) for block in ast.walk(tree) if _type_checking(block) for n in ast.walk(block)}
