@@ -24,7 +24,7 @@ import shutil
 import sys
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +44,10 @@ from foldlab.data.format import (
     video_file_name,
 )
 from foldlab.data.synth.looks import LOOKS
+from foldlab.data.synth.presets import PRESETS, Job, Preset, plan
 from foldlab.data.synth.render import CAMERAS, Scene, make_scene, render_cameras, render_world
-from foldlab.data.synth.scenarios import SCENARIOS, STEP_WEIGHTS, Script, build_script
+from foldlab.data.synth.scenarios import SCENARIOS, Script, build_script
+from foldlab.data.synth.steps import STEP_WEIGHTS
 from foldlab.errors import FoldlabError
 
 __all__ = ["FPS", "PRESETS", "Job", "Preset", "SynthError", "build_demo", "generate", "plan", "render_demo"]
@@ -56,59 +58,6 @@ GENERATOR_VERSION = 1
 
 class SynthError(FoldlabError):
     """A synthetic dataset cannot be written where or as asked (existing folder, bad option)."""
-
-
-@dataclass(frozen=True)
-class Preset:
-    """How many demos of each kind, at which frame size and length."""
-
-    train: int
-    val: int
-    test_nominal: int
-    test_per_scenario: int  # for every scenario other than nominal
-    size: int
-    frame_scale: float  # scales every segment's length (1.0: nominal demos of ~60-100 frames)
-    world_scale: float = 1.5  # world image side / frame side
-    expert_fraction: float = 0.05
-    min_experts: int = 3
-    look: str = "train"  # ranges every demo's look is drawn from (looks.LOOKS): "train" or "shifted"
-
-
-PRESETS: dict[str, Preset] = {
-    "quick": Preset(train=8, val=2, test_nominal=1, test_per_scenario=1, size=64, frame_scale=0.36),
-    "default": Preset(train=60, val=10, test_nominal=4, test_per_scenario=2, size=128, frame_scale=1.0),
-    # every demo (its own experts and val split included) outside the training ranges, at 160 px
-    "shifted": Preset(
-        train=8, val=6, test_nominal=4, test_per_scenario=1, size=160, frame_scale=1.0, look="shifted"
-    ),
-}
-
-
-@dataclass(frozen=True)
-class Job:
-    """One demo to render: its id, scenario, split and the index that seeds it."""
-
-    index: int
-    demo_id: str
-    scenario: str
-    split: str
-    variant: int
-    expert: bool
-
-
-def plan(preset: Preset) -> list[Job]:
-    """The demos of a dataset, in index order (experts first among the training demos)."""
-    n_exp = min(preset.train, max(preset.min_experts, round(preset.expert_fraction * preset.train)))
-    jobs: list[Job] = []
-    for i in range(preset.train):
-        jobs.append(Job(len(jobs), f"train_{i:03d}", "nominal", "train", i, i < n_exp))
-    for i in range(preset.val):
-        jobs.append(Job(len(jobs), f"val_{i:03d}", "nominal", "val", i, False))
-    for scenario in SCENARIOS:
-        n = preset.test_nominal if scenario == "nominal" else preset.test_per_scenario
-        for i in range(n):
-            jobs.append(Job(len(jobs), f"test_{scenario}_{i:02d}", scenario, "test", i, False))
-    return jobs
 
 
 # scenarios whose demos are the longest: rendered first
@@ -251,6 +200,118 @@ def _check_root(root: Path, force: bool) -> bool:
     return True
 
 
+def _resolve_preset(preset: str | Preset, size: int | None) -> tuple[str, Preset]:
+    """The preset's name (``"custom"`` for a :class:`Preset`) and its settings, ``size`` applied."""
+    if isinstance(preset, str):
+        if preset not in PRESETS:
+            raise SynthError(f"unknown synth preset {preset!r}; accepted: {', '.join(PRESETS)}")
+        name, cfg = preset, PRESETS[preset]
+    elif isinstance(preset, Preset):
+        name, cfg = "custom", preset
+    else:
+        raise SynthError(f"synth preset must be a name ({', '.join(PRESETS)}) or a Preset, got {preset!r}")
+    if size is not None:
+        if int(size) != size or size < 32 or size > 1024 or size % 2:
+            # mp4v crops odd sides to the even size below, so the video would not be size x size
+            raise SynthError(f"synth --size must be an even integer from 32 to 1024 pixels, got {size!r}")
+        cfg = replace(cfg, size=int(size))
+    if cfg.look not in LOOKS:
+        raise SynthError(f"synth preset look must be one of {', '.join(LOOKS)}, got {cfg.look!r}")
+    return name, cfg
+
+
+def _check_counts(workers: int | None, seed: int) -> None:
+    if workers is not None and (int(workers) != workers or workers < 1):
+        raise SynthError(f"synth --workers must be a positive integer, got {workers!r}")
+    if int(seed) != seed or seed < 0:
+        raise SynthError(f"synth --seed must be a non-negative integer, got {seed!r}")
+
+
+def _worker_count(workers: int | None, num_jobs: int) -> int:
+    """Processes to render with: ``workers`` (default: the CPUs available), at most one per demo, and 1
+    where worker processes could not start (warned)."""
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    workers = max(1, min(int(workers), num_jobs))
+    if workers > 1 and not _main_importable():
+        warnings.warn(
+            "foldlab synth: the main script cannot be re-imported by worker processes "
+            "(code read from stdin?); rendering in this process",
+            stacklevel=3,  # the caller of generate
+        )
+        workers = 1
+    return workers
+
+
+def _render_all(
+    partial: Path, jobs: list[Job], cfg: Preset, seed: int, workers: int, desc: str, progress: bool
+) -> dict[str, int]:
+    """Render every demo into ``partial`` (with ``workers`` processes); returns each demo's frame count."""
+    # the longest demos first, so that no worker is left with a long one at the end
+    order = sorted(jobs, key=lambda j: (j.scenario not in _LONG_SCENARIOS, j.index))
+    tasks = [(partial, j, seed, cfg.size, cfg.frame_scale, cfg.world_scale, cfg.look) for j in order]
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(tasks), desc=desc, unit="demo", disable=not progress, file=sys.stderr)
+    frames: dict[str, int] = {}
+    if workers == 1:
+        for t in tasks:
+            demo_id, n = _work(t)
+            frames[demo_id] = n
+            bar.update()
+    else:
+        # an executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging
+        with ProcessPoolExecutor(workers, mp_context=_context(), initializer=_init_worker) as ex:
+            futures = [ex.submit(_work, t) for t in tasks]
+            try:
+                for fut in as_completed(futures):
+                    demo_id, n = fut.result()
+                    frames[demo_id] = n
+                    bar.update()
+            except BaseException:
+                ex.shutdown(wait=True, cancel_futures=True)
+                raise
+    bar.close()
+    return frames
+
+
+def _write_index(
+    partial: Path, jobs: list[Job], name: str, cfg: Preset, seed: int, frames: dict[str, int]
+) -> None:
+    """The dataset's splits.json, experts.txt and synth.json (how it was generated)."""
+    splits = {s: [j.demo_id for j in jobs if j.split == s] for s in SPLITS}
+    (partial / SPLITS_FILE).write_text(format_splits(splits))
+    experts = [j.demo_id for j in jobs if j.expert]
+    comment = "clean nominal training demos (no pauses, steady speed), written by foldlab synth"
+    (partial / EXPERTS_FILE).write_text(format_id_list(experts, comment))
+    info = {
+        "generator": f"foldlab.data.synth/{GENERATOR_VERSION}",
+        "preset": name,
+        "config": asdict(cfg),
+        "seed": seed,
+        "fps": FPS,
+        "cameras": list(CAMERAS),
+        "scenarios": list(SCENARIOS),
+        "step_weights": STEP_WEIGHTS,
+        "num_demos": len(jobs),
+        "num_frames": sum(frames.values()),
+    }
+    (partial / "synth.json").write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+
+
+def _move_into_place(partial: Path, root: Path, replacing: bool) -> None:
+    """Rename the finished ``partial`` to ``root``, replacing the old dataset there only now."""
+    if replacing and any(root.iterdir()):
+        old = root.parent / f"{root.name}.old-{os.getpid()}"
+        root.rename(old)
+        partial.rename(root)
+        shutil.rmtree(old)
+    else:
+        if replacing:
+            root.rmdir()  # empty
+        partial.rename(root)
+
+
 def generate(
     root: str | os.PathLike,
     preset: str | Preset = "default",
@@ -274,98 +335,21 @@ def generate(
         force: replace an existing dataset at ``root``.
         progress: show a tqdm progress bar.
     """
-    if isinstance(preset, str):
-        if preset not in PRESETS:
-            raise SynthError(f"unknown synth preset {preset!r}; accepted: {', '.join(PRESETS)}")
-        name, cfg = preset, PRESETS[preset]
-    elif isinstance(preset, Preset):
-        name, cfg = "custom", preset
-    else:
-        raise SynthError(f"synth preset must be a name ({', '.join(PRESETS)}) or a Preset, got {preset!r}")
-    if size is not None:
-        if int(size) != size or size < 32 or size > 1024 or size % 2:
-            # mp4v crops odd sides to the even size below, so the video would not be size x size
-            raise SynthError(f"synth --size must be an even integer from 32 to 1024 pixels, got {size!r}")
-        cfg = replace(cfg, size=int(size))
-    if cfg.look not in LOOKS:
-        raise SynthError(f"synth preset look must be one of {', '.join(LOOKS)}, got {cfg.look!r}")
-    if workers is not None and (int(workers) != workers or workers < 1):
-        raise SynthError(f"synth --workers must be a positive integer, got {workers!r}")
-    if int(seed) != seed or seed < 0:
-        raise SynthError(f"synth --seed must be a non-negative integer, got {seed!r}")
+    name, cfg = _resolve_preset(preset, size)
+    _check_counts(workers, seed)
     root = Path(root).expanduser().absolute()
     replacing = _check_root(root, force)
     jobs = plan(cfg)
-    if workers is None:
-        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    workers = max(1, min(int(workers), len(jobs)))
-    if workers > 1 and not _main_importable():
-        warnings.warn(
-            "foldlab synth: the main script cannot be re-imported by worker processes "
-            "(code read from stdin?); rendering in this process",
-            stacklevel=2,
-        )
-        workers = 1
+    workers = _worker_count(workers, len(jobs))
 
     partial = root.parent / f"{root.name}.partial-{os.getpid()}"
     if partial.exists():  # left by a crashed earlier call of this very process
         shutil.rmtree(partial)
     partial.mkdir(parents=True)
     try:
-        # the longest demos first, so that no worker is left with a long one at the end
-        order = sorted(
-            jobs, key=lambda j: (j.scenario not in _LONG_SCENARIOS, j.index)
-        )
-        tasks = [(partial, j, int(seed), cfg.size, cfg.frame_scale, cfg.world_scale, cfg.look) for j in order]
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(tasks), desc=f"synth {name}", unit="demo", disable=not progress, file=sys.stderr)
-        frames: dict[str, int] = {}
-        if workers == 1:
-            for t in tasks:
-                demo_id, n = _work(t)
-                frames[demo_id] = n
-                bar.update()
-        else:
-            # an executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging
-            with ProcessPoolExecutor(workers, mp_context=_context(), initializer=_init_worker) as ex:
-                futures = [ex.submit(_work, t) for t in tasks]
-                try:
-                    for fut in as_completed(futures):
-                        demo_id, n = fut.result()
-                        frames[demo_id] = n
-                        bar.update()
-                except BaseException:
-                    ex.shutdown(wait=True, cancel_futures=True)
-                    raise
-        bar.close()
-        splits = {s: [j.demo_id for j in jobs if j.split == s] for s in SPLITS}
-        (partial / SPLITS_FILE).write_text(format_splits(splits))
-        experts = [j.demo_id for j in jobs if j.expert]
-        comment = "clean nominal training demos (no pauses, steady speed), written by foldlab synth"
-        (partial / EXPERTS_FILE).write_text(format_id_list(experts, comment))
-        info = {
-            "generator": f"foldlab.data.synth/{GENERATOR_VERSION}",
-            "preset": name,
-            "config": asdict(cfg),
-            "seed": int(seed),
-            "fps": FPS,
-            "cameras": list(CAMERAS),
-            "scenarios": list(SCENARIOS),
-            "step_weights": STEP_WEIGHTS,
-            "num_demos": len(jobs),
-            "num_frames": sum(frames.values()),
-        }
-        (partial / "synth.json").write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
-        if replacing and any(root.iterdir()):
-            old = root.parent / f"{root.name}.old-{os.getpid()}"
-            root.rename(old)
-            partial.rename(root)
-            shutil.rmtree(old)
-        else:
-            if replacing:
-                root.rmdir()  # empty
-            partial.rename(root)
+        frames = _render_all(partial, jobs, cfg, int(seed), workers, f"synth {name}", progress)
+        _write_index(partial, jobs, name, cfg, int(seed), frames)
+        _move_into_place(partial, root, replacing)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
