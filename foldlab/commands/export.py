@@ -10,8 +10,7 @@ from foldlab.commands.options import (
     add_scoring_options,
     apply_threads,
     guarded,
-    options_from_args,
-    trust_of,
+    session_from_args,
 )
 
 HELP = "write a self-contained bundle (embedder + experts + options) that runs with numpy + onnxruntime"
@@ -31,11 +30,8 @@ def run(args: argparse.Namespace) -> int:
     def go() -> int:
         apply_threads(args)
         from foldlab.export import export_session
-        from foldlab.session import open_session
 
-        session = open_session(args.ckpt, data=args.data, experts_file=args.experts,
-                               camera_names=args.camera_names, device=args.device, cache_dir=args.cache_dir,
-                               options=options_from_args(args), trust=trust_of(args))
+        session = session_from_args(args)
         out = export_session(session, args.out, args.format)
         print(f"bundle written: {out} ({args.format}, {len(session.estimator.experts)} experts, cameras "
               f"{', '.join(session.cameras)}); run it with `foldlab monitor --ckpt {out} ...`")

@@ -13,8 +13,7 @@ from foldlab.commands.options import (
     apply_threads,
     guarded,
     open_alarm,
-    options_from_args,
-    trust_of,
+    session_from_args,
     write_json,
 )
 
@@ -79,23 +78,12 @@ def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         from foldlab.evaluate.cost import hardware_string
-        from foldlab.session import open_session
         from foldlab.tools.monitor import _print, monitor, open_source
 
         # Open the sources first: an unreadable video fails before the model loads.
         for s in args.source:
             open_source(s).close()
-        session = open_session(
-            args.ckpt,
-            data=args.data,
-            experts_file=args.experts,
-            camera_names=args.camera_names,
-            streams=len(args.source),
-            device=args.device,
-            cache_dir=args.cache_dir,
-            options=options_from_args(args),
-            trust=trust_of(args),
-        )
+        session = session_from_args(args, streams=len(args.source))
         alarm = open_alarm(session, args)
         out = Path(args.out) if args.out else None
         if out is not None:

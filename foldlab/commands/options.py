@@ -157,6 +157,24 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def session_from_args(args: argparse.Namespace, streams: int | None = None) -> Any:
+    """The session a tool command's options describe (:func:`foldlab.session.open_session`): checkpoint or
+    bundle, dataset of experts, cameras, device, cache, scoring options, trust; ``streams`` input cameras."""
+    from foldlab.session import open_session
+
+    return open_session(
+        args.ckpt,
+        data=args.data,
+        experts_file=args.experts,
+        camera_names=getattr(args, "camera_names", None),
+        streams=streams,
+        device=args.device,
+        cache_dir=args.cache_dir,
+        options=options_from_args(args),
+        trust=trust_of(args),
+    )
+
+
 def add_alarm_option(parser: argparse.ArgumentParser, default: float | None = None) -> None:
     """``--alarm-rate``: the off-track alarm's false-alarm rate, calibrated on the dataset's val split."""
     state = f"default: {default}; 0 switches it off" if default else "off by default; e.g. 0.05"

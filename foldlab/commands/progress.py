@@ -13,8 +13,7 @@ from foldlab.commands.options import (
     apply_threads,
     guarded,
     open_alarm,
-    options_from_args,
-    trust_of,
+    session_from_args,
     write_json,
 )
 
@@ -50,21 +49,10 @@ def run(args: argparse.Namespace) -> int:
     def go() -> int:
         apply_threads(args)
 
-        from foldlab.session import open_session
         from foldlab.tools.progress_job import progress_of, resolve_inputs
 
         recording = resolve_inputs(args.inputs, fps=args.fps)
-        session = open_session(
-            args.ckpt,
-            data=args.data,
-            experts_file=args.experts,
-            camera_names=args.camera_names,
-            streams=len(recording.cameras),
-            device=args.device,
-            cache_dir=args.cache_dir,
-            options=options_from_args(args),
-            trust=trust_of(args),
-        )
+        session = session_from_args(args, streams=len(recording.cameras))
         alarm = open_alarm(session, args)
         result = progress_of(
             session, recording, args.out, n_points=args.points, video_out=args.video_out, alarm=alarm
