@@ -10,6 +10,7 @@ evaluate_after_fit: true
 evaluate_args:
   aligner: {name: progress_dtw, max_step: 3}   # the paper's is 10; 3 is more robust here (README, "Results")
   fusion: {name: paper}
+  coordinate: arc_length   # label-free; never lost to the paper's j/(M-1) on 7 checkpoints (README, "Training")
 trainer:
   accelerator: cpu
   devices: 1
