@@ -60,20 +60,7 @@ def arc_length(experts: Sequence[np.ndarray]) -> list[np.ndarray]:
 
 def consensus(experts: Sequence[np.ndarray]) -> list[np.ndarray]:
     """Each expert frame's mean time fraction over the experts (itself included), via canonical DTW."""
-    from foldlab.aligners.dtw import DTW
-
-    times = time_fraction(experts)
-    if len(experts) == 1:
-        return times
-    grid = DTW(step_pattern="symmetric2").align_many(list(experts), list(experts))
-    out = []
-    for e, y in enumerate(experts):
-        acc = np.zeros(len(y))
-        for f, other in enumerate(experts):
-            acc += grid[e][f].expert_index(len(y)) / (len(other) - 1)
-        c = np.maximum.accumulate(acc / len(experts))
-        out.append((c - c[0]) / (c[-1] - c[0]) if c[-1] > c[0] else times[e])
-    return out
+    return _cross_average(experts, time_fraction(experts))
 
 
 def _smoothed(y: np.ndarray, window: int) -> np.ndarray:

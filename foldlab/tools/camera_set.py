@@ -61,8 +61,12 @@ class _Reader:
         self.pending = False
         return out
 
-    def close(self) -> None:
+    def close(self, wait: float = 5.0) -> None:
         self._requests.put(False)  # served after a read in progress, if any, returns
+        # Wait for the thread to release its source: a daemon thread still inside OpenCV when the interpreter
+        # exits aborts the process ("terminate called without an active exception"). A stalled read is not
+        # waited for beyond ``wait`` seconds.
+        self._thread.join(timeout=wait)
 
 
 def _read_one(source: Source) -> tuple[str, Any]:
@@ -234,4 +238,4 @@ class CameraSet:
                 s.close()
             return
         for r in self._readers:
-            r.close()
+            r.close(wait=0.5 if r.pending else 5.0)  # a read still in flight may never return: barely wait
