@@ -61,6 +61,7 @@ def main() -> None:
     args = ap.parse_args()
 
     import torch
+    from soak_monitor import tiny_checkpoint  # the benchmarks' one tiny-checkpoint recipe (same folder)
 
     from foldlab.export import export_session
     from foldlab.session import ScoringOptions, open_session
@@ -75,7 +76,7 @@ def main() -> None:
 
         data = work / "data"
         generate(data, preset="quick", seed=0)
-        ckpt = str(_tiny_checkpoint(data, work))
+        ckpt = str(tiny_checkpoint(data, work))
     options = ScoringOptions(max_step=args.max_step)
     torch_session = open_session(ckpt, data=data, options=options)
     bundle_dir = export_session(torch_session, work / "bundle")
@@ -109,46 +110,6 @@ def main() -> None:
             f"| {stage} | {np.median(a):.2f} / {np.percentile(a, 95):.2f} | "
             f"{np.median(b):.2f} / {np.percentile(b, 95):.2f} | {ratio:.2f}x |"
         )
-
-
-def _tiny_checkpoint(data: Path, work: Path) -> Path:
-    import lightning as L
-
-    from foldlab.data import FoldDataModule
-    from foldlab.models.tcn import TCNModule
-
-    L.seed_everything(0)
-    dm = FoldDataModule(
-        root=str(data),
-        image_size=64,
-        demos_per_batch=2,
-        steps_per_demo=4,
-        batches_per_epoch=5,
-        val_batches=1,
-        cache_dir=str(work / "cache"),
-    )
-    model = TCNModule(
-        backbone={"name": "small_cnn", "reduction": 4, "width": 24},
-        conv_channels=(32, 32, 32, 32),
-        fc_dim=512,
-        embedding_dim=32,
-    )
-    trainer = L.Trainer(
-        accelerator="cpu",
-        devices=1,
-        max_steps=5,
-        logger=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        num_sanity_val_steps=0,
-        limit_val_batches=0,
-        default_root_dir=str(work),
-        enable_checkpointing=False,
-    )
-    trainer.fit(model, datamodule=dm)
-    path = work / "tiny.ckpt"
-    trainer.save_checkpoint(path)
-    return path
 
 
 if __name__ == "__main__":
