@@ -104,8 +104,8 @@ def bar_data(tmp_path_factory: pytest.TempPathFactory):
 def ckpt(bar_data, tmp_path_factory: pytest.TempPathFactory):
     from test_evaluate import train_tiny_checkpoint
 
-    base = tmp_path_factory.getbasetemp() / "tiny-ckpt"
-    return base / "tiny.ckpt" if (base / "tiny.ckpt").is_file() else train_tiny_checkpoint(bar_data, base)
+    # One checkpoint for the session: train_tiny_checkpoint returns the trained one when it exists.
+    return train_tiny_checkpoint(bar_data, tmp_path_factory.getbasetemp() / "tiny-ckpt")
 
 
 def test_evaluation_monitor_and_progress_carry_the_alarm(ckpt, bar_data, tmp_path) -> None:

@@ -27,10 +27,8 @@ def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def ckpt(data: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    base = tmp_path_factory.getbasetemp() / "tiny-ckpt"
-    if (base / "tiny.ckpt").is_file():
-        return base / "tiny.ckpt"
-    return train_tiny_checkpoint(data, base)
+    # One checkpoint for the session: train_tiny_checkpoint returns the trained one when it exists.
+    return train_tiny_checkpoint(data, tmp_path_factory.getbasetemp() / "tiny-ckpt")
 
 
 @pytest.fixture(scope="module")

@@ -25,10 +25,8 @@ def bar_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def ckpt(bar_data: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    base = tmp_path_factory.getbasetemp() / "tiny-ckpt"
-    if (base / "tiny.ckpt").is_file():
-        return base / "tiny.ckpt"
-    return train_tiny_checkpoint(bar_data, base)
+    # One checkpoint for the session: train_tiny_checkpoint returns the trained one when it exists.
+    return train_tiny_checkpoint(bar_data, tmp_path_factory.getbasetemp() / "tiny-ckpt")
 
 
 # ----------------------------------------------------------------------------------- untrusted checkpoints
