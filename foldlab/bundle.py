@@ -251,6 +251,7 @@ class Bundle:
             fusion=opts["fusion"],
             cameras=opts["cameras"],
             coordinate=list(self.coordinates),
+            band=opts.get("band", "mad"),  # a bundle written before the calibrated band: the band it had
         )
 
 

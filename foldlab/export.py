@@ -126,6 +126,7 @@ def export_session(session: Any, out: str | Path, fmt: str = "onnx") -> Path:
                 "fusion": _jsonable(options.fusion),
                 "cameras": _jsonable(options.cameras),
                 "coordinate": estimator.coordinate,
+                "band": estimator.band,
             },
             "source": {"checkpoint": info.checkpoint, "sha256": info.sha256, "global_step": info.global_step},
             "files": {name: file_sha256(tmp / name) for name in (model_file, EXPERTS_FILE)},

@@ -11,7 +11,8 @@
    expert pauses), ``consensus`` (the mean time fraction of the frames that the *other* experts align
    to frame j — label-free, and it averages out any one expert's pauses), or explicit per-expert
    labels (a list of (M_e,) arrays, e.g. annotated progress);
-4. the **fusion** (any ``FUSIONS`` entry; the paper's ``paper`` by default) combines the candidates.
+4. the **fusion** (any ``FUSIONS`` entry; the paper's ``paper`` by default) combines the candidates;
+5. the **band** (``mad`` or ``calibrated``, :mod:`foldlab.fusion.band`) says how sure each frame's value is.
 
 Two readouts of a whole demo (``mode``):
 
@@ -38,7 +39,7 @@ import numpy as np
 from foldlab.aligners.base import Aligner, OnlineAligner, PrefixOnlineAligner
 from foldlab.coordinates import COORDINATES, expert_coordinates
 from foldlab.errors import FoldlabError
-from foldlab.fusion.band import BAND_LEVEL, band_z, candidate_band
+from foldlab.fusion.band import BAND_LEVEL, BANDS, BandScale, band_z, calibrate_band, candidate_band
 from foldlab.fusion.cameras import CameraFusion, build_camera_fusion
 from foldlab.fusion.experts import ExpertFusion, Fused
 from foldlab.registry import ALIGNERS, FUSIONS
@@ -55,7 +56,8 @@ class ProgressDetails:
     ``progress`` (T,); ``expert_progress``, ``expert_index``, ``cost``, ``weights`` (C, T) float64;
     ``kept`` (C, T) bool (the candidates the fusion used); ``candidates``: list of (expert, channel);
     ``spread``, ``lower``, ``upper`` (T,): the confidence band (:mod:`foldlab.fusion.band`): the kept
-    candidates' scaled MAD and the band ``progress -+ z * spread`` of the estimator's ``band_level``.
+    candidates' scaled MAD and the band around ``progress`` at the estimator's ``band_level``
+    (``z * spread`` each side, or the calibrated ``q * (spread + floor)``).
     """
 
     progress: np.ndarray
@@ -98,6 +100,10 @@ class ProgressEstimator:
         coordinate: ``time``, ``arc_length``, ``consensus``, or a list of (M_e,) arrays.
         mode: default readout of ``score`` (``path`` or ``causal``; see the module docstring).
         band_level: nominal level of the per-frame confidence band of ``score_details`` (default 0.9).
+        band: ``calibrated`` (the kept candidates' spread scaled so that, scoring each expert against the
+            others, the band covers its own coordinate on a ``band_level`` share of its frames; label-free,
+            needs 2 experts) or ``mad`` (``z`` times that spread); ``None`` (default): calibrated with 2
+            experts or more, else mad.
     """
 
     def __init__(
@@ -109,9 +115,13 @@ class ProgressEstimator:
         coordinate: str | Sequence[np.ndarray] = "time",
         mode: Mode = "path",
         band_level: float = BAND_LEVEL,
+        band: str | None = None,
     ) -> None:
         band_z(band_level)  # a bad level fails here, not at the first frame
         self.band_level = float(band_level)
+        if band is not None and band not in BANDS:
+            raise FoldlabError(f"band: {band!r} is not known; choose one of {', '.join(BANDS)}")
+        self._band_scales: dict[str, BandScale] = {}
         self.aligner = ALIGNERS.build(aligner)
         if not callable(getattr(self.aligner, "align", None)):
             raise FoldlabError(f"aligner: {self.aligner!r} has no align(query, expert) method")
@@ -131,6 +141,12 @@ class ProgressEstimator:
         self.candidates = [(e, k) for k in range(self.n_channels) for e in range(len(self.experts))]
         self.coordinate = coordinate if isinstance(coordinate, str) else "labels"
         self.coordinates = self._coordinates(coordinate)  # coordinates[k][e]: (M_e,)
+        if band == "calibrated" and len(self.experts) < 2:
+            raise FoldlabError(
+                "band calibrated: needs at least 2 experts (each is scored against the others); got 1. "
+                "Add experts or use band mad"
+            )
+        self.band = band or ("calibrated" if len(self.experts) >= 2 else "mad")
 
     # -- inputs ---------------------------------------------------------------------------------
     @staticmethod
@@ -243,14 +259,15 @@ class ProgressEstimator:
                 for e, a in enumerate(rows):
                     index[k * ne + e] = a.expert_index(t)
                     cost[k * ne + e] = a.cost / len(a.path)
-        return self._fuse(index, cost)
+        return self._fuse(index, cost, mode)
 
-    def _fuse(self, index: np.ndarray, cost: np.ndarray) -> ProgressDetails:
+    def _fuse(self, index: np.ndarray, cost: np.ndarray, mode: Mode) -> ProgressDetails:
         prog = self._lookup(index)
         fused: Fused = self.fusion.fuse(prog, cost)
         progress = np.asarray(fused.progress, dtype=np.float64).reshape(-1)
         kept = np.asarray(fused.kept, dtype=bool).reshape(prog.shape)
-        band = candidate_band(prog, kept, progress, self.band_level)
+        scale = self.band_scale(mode) if self.band == "calibrated" else None
+        band = candidate_band(prog, kept, progress, self.band_level, scale)
         return ProgressDetails(
             progress=progress,
             expert_progress=prog,
@@ -264,6 +281,37 @@ class ProgressEstimator:
             upper=band.upper,
         )
 
+    # -- confidence band ------------------------------------------------------------------------
+    def band_scale(self, mode: Mode | None = None) -> BandScale:
+        """The calibrated band's scale for ``mode``'s readout, fitted once: every expert scored against the
+        others (same aligner, fusion, cameras and coordinates), its fused progress against its own
+        coordinate (the mean over channels)."""
+        mode = self.mode if mode is None else mode
+        if mode not in self._band_scales:
+            errors, spreads = [], []
+            for e in range(len(self.experts)):
+                others = [i for i in range(len(self.experts)) if i != e]
+                sub = ProgressEstimator(
+                    [self.experts[i] for i in others],
+                    aligner=self.aligner,
+                    fusion=self.fusion,
+                    cameras=self.cameras,
+                    coordinate=[self.coordinates[0][i] for i in others],
+                    mode=mode,
+                    band_level=self.band_level,
+                    band="mad",
+                )
+                # each channel's own coordinates, not channel 0's
+                sub.coordinates = [[chan[i] for i in others] for chan in self.coordinates]
+                d = sub.score_details(self.experts[e])
+                own = np.mean([chan[e] for chan in self.coordinates], axis=0)
+                errors.append(d.progress - own)
+                spreads.append(d.spread)
+            self._band_scales[mode] = calibrate_band(
+                np.concatenate(errors), np.concatenate(spreads), self.band_level
+            )
+        return self._band_scales[mode]
+
     # -- streaming ------------------------------------------------------------------------------
     def stream(self) -> ProgressStream:
         """A fresh stream: ``.update(embedding (V, d)) -> progress`` one frame at a time."""
@@ -273,7 +321,8 @@ class ProgressEstimator:
         return (
             f"ProgressEstimator({len(self.experts)} experts, aligner={self.aligner!r}, "
             f"fusion={self.fusion!r}, "
-            f"cameras={self.cameras.name!r}, coordinate={self.coordinate!r}, mode={self.mode!r})"
+            f"cameras={self.cameras.name!r}, coordinate={self.coordinate!r}, mode={self.mode!r}, "
+            f"band={self.band!r})"
         )
 
 
@@ -311,7 +360,7 @@ class ProgressStream:
             )
         _check_finite(a, f"frame {self.t}")
         idx, cost = self._step_channels(est.cameras.channels(a[:, None, :].astype(np.float64))[:, 0, :])
-        self.last = est._fuse(idx[:, None], cost[:, None])
+        self.last = est._fuse(idx[:, None], cost[:, None], "causal")
         return float(self.last.progress[0])
 
 

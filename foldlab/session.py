@@ -59,7 +59,8 @@ class ScoringOptions:
     takes.
     max_step: the aligner's bounded step (paper: 10); ``None`` keeps the aligner's default.
     cameras: multi-camera fusion (``mean``, ``concat``, ``per_camera``); coordinate: the expert progress
-    coordinate.
+    coordinate; band: the confidence band (``calibrated``, ``mad``, or None: calibrated given 2 experts;
+    :mod:`foldlab.fusion.band`).
     """
 
     error: ClassVar[type[FoldlabError]] = SessionError
@@ -69,6 +70,7 @@ class ScoringOptions:
     max_step: int | None = None
     cameras: str = "mean"
     coordinate: str = "time"
+    band: str | None = None
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> Any:
@@ -258,6 +260,7 @@ def build_estimator(
         fusion=options.fusion,
         cameras=options.cameras,
         coordinate=coordinate,
+        band=options.band,
     )
 
 

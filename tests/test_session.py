@@ -229,6 +229,68 @@ def test_band_coverage_pools_labelled_frames() -> None:
     assert pooled["coverage"] == 0.75 and pooled["width"] == pytest.approx((0.425 * 4 + 2) / 6)
 
 
+def test_calibrate_band_is_the_conformal_quantile_of_normalised_errors() -> None:
+    from foldlab.fusion.band import calibrate_band, candidate_band
+
+    rng = np.random.default_rng(0)
+    spreads = rng.uniform(0.0, 0.05, 400)
+    errors = rng.normal(0, 1, 400) * (spreads + 0.02)  # errors grow with the spread, as the band assumes
+    scale = calibrate_band(errors, spreads, level=0.9)
+    assert scale.floor == pytest.approx(np.median(spreads)) and scale.frames == 400
+    inside = np.abs(errors) <= scale.half_width(spreads)
+    assert 0.9 <= inside.mean() <= 0.92  # rank ceil(401 * 0.9) of 400: at least 90%, barely more
+    # NaN frames (no kept candidate) are skipped; the band uses the scale in place of z * spread
+    assert calibrate_band(np.r_[errors, np.nan], np.r_[spreads, 0.0], 0.9) == scale
+    band = candidate_band(np.array([[0.4], [0.6]]), np.ones((2, 1), bool), np.array([0.5]), 0.9, scale)
+    assert band.upper[0] - 0.5 == pytest.approx(scale.q * (band.spread[0] + scale.floor))
+    with pytest.raises(ValueError, match="no expert frame"):
+        calibrate_band(np.array([np.nan]), np.array([0.1]))
+
+
+def _noisy_demo(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A 1-camera demo on a curve, at an uneven speed, with its true progress (the curve's parameter)."""
+    t = np.linspace(0, 1, int(rng.integers(50, 80)))
+    w = np.maximum.accumulate(np.clip(t + 0.1 * rng.uniform(-1, 1) * np.sin(2 * np.pi * t), 0, 1))
+    w = (w - w[0]) / (w[-1] - w[0])
+    x = np.stack([np.cos(3 * w), np.sin(3 * w), w, w**2], 1) + rng.normal(0, 0.05, (len(t), 4))
+    return x, w
+
+
+def test_a_calibrated_band_covers_new_demos_where_the_raw_mad_does_not() -> None:
+    """Label-free: fitted on the experts scored against each other, the band then covers demos of the same
+    kind near its nominal level; the raw MAD band is too narrow on the same demos. Streaming gives the
+    causal readout's band."""
+    from foldlab.progress import ProgressEstimator
+
+    rng = np.random.default_rng(1)
+    experts = [_noisy_demo(rng)[0] for _ in range(5)]
+    demos = [_noisy_demo(rng) for _ in range(20)]
+    coverage, width = {}, {}
+    for band in ("mad", "calibrated"):
+        est = ProgressEstimator(experts, band=band)
+        details = [(est.score_details(x), w) for x, w in demos]
+        inside = [(d.lower <= w + 1e-9) & (w <= d.upper + 1e-9) for d, w in details]
+        coverage[band] = np.mean(np.concatenate(inside))
+        width[band] = np.mean(np.concatenate([d.upper - d.lower for d, _ in details]))
+    assert coverage["mad"] < 0.9 <= coverage["calibrated"], coverage
+    assert width["calibrated"] < 0.5, width  # wider, not the whole [0, 1]
+    est = ProgressEstimator(experts, band="calibrated")
+    x = demos[0][0]
+    stream = est.stream()
+    lower = []
+    for frame in x:
+        stream.update(frame)
+        lower.append(stream.last.lower[0])
+    np.testing.assert_allclose(lower, est.score_details(x, mode="causal").lower)
+    assert est.band_scale("causal") != est.band_scale("path")  # each readout has its own calibration
+    with pytest.raises(ValueError, match="band calibrated: needs at least 2 experts"):
+        ProgressEstimator(experts[:1], band="calibrated")
+    with pytest.raises(ValueError, match="choose one of mad, calibrated"):
+        ProgressEstimator(experts, band="wide")
+    # by default the band is calibrated wherever it can be (2 experts or more)
+    assert ProgressEstimator(experts).band == "calibrated" and ProgressEstimator(experts[:1]).band == "mad"
+
+
 @needs_progress
 def test_estimator_details_carry_the_band(ckpt: Path, tmp_path: Path) -> None:
     from foldlab.session import ScoringOptions, open_session

@@ -124,6 +124,7 @@ def _choices(registry: Any) -> str:
 def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     """Options of the progress estimator: aligner, its bounded step, fusion, camera fusion, coordinate."""
     from foldlab.coordinates import COORDINATES
+    from foldlab.fusion.band import BANDS
     from foldlab.fusion.cameras import CAMERA_FUSIONS
     from foldlab.registry import ALIGNERS, FUSIONS
 
@@ -154,6 +155,13 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
         default="time",
         help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; time is the "
         "paper's, the default), or expert_labels (the experts' own progress.csv)",
+    )
+    g.add_argument(
+        "--band",
+        choices=BANDS,
+        help="confidence band: calibrated (the experts' spread scaled, without labels, so that each expert "
+        "scored against the others is covered on 90%% of its frames; the default with 2 experts or more) or "
+        "mad (1.645 x the experts' scaled MAD)",
     )
 
 
@@ -209,6 +217,7 @@ def options_from_args(args: argparse.Namespace, cls: type | None = None, **extra
         max_step=args.max_step,
         cameras=args.camera_fusion,
         coordinate=args.coordinate,
+        band=args.band,
         **extra,
     )
 

@@ -45,10 +45,13 @@ def pooled_band(records: Sequence[Mapping[str, Any]]) -> dict[str, float | None]
     }
 
 
-def band_summary(rows: Mapping[str, Mapping[str, Any]], level: float) -> dict[str, Any]:
-    """``metrics.json``'s ``band``: the nominal ``level``, its ``z``, each row's pooled coverage and width."""
-    return {
-        "level": level,
-        "z": band_z(level),
-        "rows": {name: dict(row["band"]) for name, row in rows.items()},
-    }
+def band_summary(rows: Mapping[str, Mapping[str, Any]], estimator: Any) -> dict[str, Any]:
+    """``metrics.json``'s ``band``: its kind, the nominal ``level`` and its ``z`` (a calibrated band: its
+    ``q`` and ``floor``, fitted on the experts), each row's pooled coverage and width."""
+    level = estimator.band_level
+    out: dict[str, Any] = {"kind": estimator.band, "level": level, "z": band_z(level)}
+    if estimator.band == "calibrated":
+        scale = estimator.band_scale()
+        out.update(q=scale.q, floor=scale.floor, calibration_frames=scale.frames)
+    out["rows"] = {name: dict(row["band"]) for name, row in rows.items()}
+    return out

@@ -277,7 +277,7 @@ def evaluate_session(session: Session, out: str | Path, options: EvalOptions | N
         "baselines": list(bl),
         "rows": rows,
         "cross_verdicts": cross,
-        "band": band_summary(rows, session.estimator.band_level),
+        "band": band_summary(rows, session.estimator),
         "alarm": alarm,
         "embedding": embedding,
         "cost": cost,

@@ -154,12 +154,19 @@ def _baseline_table(rows: Mapping[str, Mapping[str, Any]], names: Sequence[str])
 def _band_table(band: Mapping[str, Any]) -> list[str]:
     if not band:
         return []
+    if band.get("kind") == "calibrated":
+        width = (
+            f"+- {fmt(band.get('q'), 3)} x (the scaled MAD of the candidates the fusion kept + "
+            f"{fmt(band.get('floor'), 3)}), the scale fitted without labels on the experts scored against "
+            f"each other ({band.get('calibration_frames')} frames)"
+        )
+    else:
+        width = f"+- {fmt(band.get('z'), 3)} scaled MADs of the candidates the fusion kept"
     lines = [
         "## Confidence band",
         "",
-        f"The fused progress +- {fmt(band.get('z'), 3)} scaled MADs of the candidates "
-        f"the fusion kept (nominal level {fmt(band.get('level'), 2)}); coverage is the fraction of labelled "
-        "test frames whose true progress lies inside the band.",
+        f"The fused progress {width} (nominal level {fmt(band.get('level'), 2)}); coverage is the fraction "
+        "of labelled test frames whose true progress lies inside the band.",
         "",
         "| scenario | coverage | mean width |",
         "|---|---|---|",
