@@ -31,3 +31,47 @@ def test_random_erasing_is_off_by_default_and_per_image() -> None:
     assert float(frac.min()) > 0.03 and float(frac.max()) < 0.3  # one rectangle of the asked area each
     with pytest.raises(FoldlabError, match="erase"):
         Augment(16, erase=1.5)
+
+
+def test_camera_changes_are_off_by_default_and_one_draw_per_sequence() -> None:
+    """rot90 / gain / grayscale / noise (issue 11: other cameras): off unless asked; a sequence's frames get
+    the same turn, gains and colour loss (only the noise is fresh per frame), so time is all that differs."""
+    seq = torch.rand(1, 3, 16, 16, generator=torch.Generator().manual_seed(0)).repeat(6, 1, 1, 1)
+    plain = dict(brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1))
+    torch.testing.assert_close(Augment(16, **plain)(seq.clone()), seq)
+    turns = set()
+    for s in range(12):
+        torch.manual_seed(s)
+        out = Augment(16, **plain, rot90=True)(seq.clone())
+        torch.testing.assert_close(out, out[:1].expand_as(out))  # one draw for the whole sequence
+        ways = {(i, f): torch.rot90(seq[0], i, (1, 2)) for i in range(4) for f in (False, True)}
+        k = [i for (i, f), img in ways.items() if torch.equal(out[0], img.flip(2) if f else img)]
+        assert k, "not a quarter turn (mirrored or not) of the input"
+        turns.add(k[0])
+    assert len(turns) >= 3  # every way round, over draws
+    torch.manual_seed(1)
+    out = Augment(16, **plain, gain=0.3)(seq.clone() * 0.5)
+    ratio = (out / (seq * 0.5)).flatten(2)  # one gain per channel, in [0.7, 1.3], the same in every frame
+    assert torch.allclose(ratio, ratio[..., :1], atol=1e-5) and float((ratio - 1).abs().max()) <= 0.3 + 1e-6
+    torch.manual_seed(2)
+    out = Augment(16, **plain, grayscale=0.999)(seq.clone())
+    assert torch.allclose(out[:, 0], out[:, 1]) and torch.allclose(out[:, 1], out[:, 2])
+    torch.manual_seed(3)
+    out = Augment(16, **plain, noise=0.05)(seq.clone().clamp(0.2, 0.8))
+    diff = out - seq.clamp(0.2, 0.8)
+    assert 0 < float(diff.std()) <= 0.05 and not torch.equal(diff[0], diff[1])  # fresh noise in each frame
+    for bad in ({"gain": 1.0}, {"noise": -0.1}, {"grayscale": 2}):
+        with pytest.raises(FoldlabError, match=next(iter(bad))):
+            Augment(16, **bad)
+
+
+def test_a_standardising_backbone_ignores_exposure_and_white_balance() -> None:
+    from foldlab.backbones.small import small_cnn
+
+    torch.manual_seed(0)
+    net = small_cnn(width=8, reduction=8, standardize=True).eval()
+    images = torch.rand(2, 3, 32, 32) * 0.5 + 0.2
+    balanced = images * torch.tensor([0.6, 1.0, 1.3]).view(1, 3, 1, 1)  # dimmer, bluer: the same scene
+    with torch.no_grad():
+        torch.testing.assert_close(net(balanced), net(images), atol=2e-3, rtol=0)
+        assert not torch.allclose(small_cnn(width=8).eval()(balanced), small_cnn(width=8).eval()(images))

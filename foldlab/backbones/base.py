@@ -1,4 +1,5 @@
-"""What every backbone shares: ImageNet normalisation of [0, 1] inputs, and freezing that outlasts train()."""
+"""What every backbone shares: ImageNet normalisation of [0, 1] inputs (or each image's own, ``standardize``),
+and freezing that outlasts train()."""
 
 from __future__ import annotations
 
@@ -23,14 +24,24 @@ class Backbone(nn.Module):
 
     Frozen: no gradients into ``body``, its BatchNorm layers stay in eval mode (they keep their ImageNet
     statistics through Lightning's ``model.train()``), and no activations are kept for a backward pass.
+
+    ``standardize``: each image's channels are centred and scaled by their own mean and standard deviation
+    instead of ImageNet's: a camera's exposure, white balance and contrast then reach the network removed
+    (a grey-world correction), so that a recording lit or balanced unlike the training ones looks like them.
     """
 
     body: nn.Module
     out_channels: int
     reduction: int
 
-    def __init__(self, mean: Sequence[float] = IMAGENET_MEAN, std: Sequence[float] = IMAGENET_STD) -> None:
+    def __init__(
+        self,
+        mean: Sequence[float] = IMAGENET_MEAN,
+        std: Sequence[float] = IMAGENET_STD,
+        standardize: bool = False,
+    ) -> None:
         super().__init__()
+        self.standardize = bool(standardize)
         # Not persistent: they follow from the model, and checkpoints stay loadable across versions.
         for name, value in (("mean", mean), ("std", std)):
             stat = torch.tensor(value, dtype=torch.float32).view(1, 3, 1, 1)
@@ -54,7 +65,11 @@ class Backbone(nn.Module):
         return self
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
-        x = (images - self.mean.to(images.dtype)) / self.std.to(images.dtype)
+        if self.standardize:
+            mean = images.mean(dim=(2, 3), keepdim=True)
+            x = (images - mean) / (images.std(dim=(2, 3), keepdim=True) + 1e-3)  # a flat image stays 0
+        else:
+            x = (images - self.mean.to(images.dtype)) / self.std.to(images.dtype)
         if self.frozen:
             with torch.no_grad():
                 return self.features(x)

@@ -28,15 +28,15 @@ class SmallCNN(Backbone):
     most of it in the head's convolutions, which run at the backbone's resolution).
 
     Same contract as the timm backbones (:class:`~foldlab.backbones.base.Backbone`: input in [0, 1],
-    ImageNet normalisation, ``out_channels``, ``freeze``), and ``pretrained`` as a local weights file
-    (``True`` is an error: there are no published weights for it).
+    ImageNet normalisation or ``standardize``, ``out_channels``, ``freeze``), and ``pretrained`` as a local
+    weights file (``True`` is an error: there are no published weights for it).
     """
 
     def __init__(
         self, width: int = 32, *, reduction: int = 8, pretrained: bool | str | Path = False,
-        freeze: bool = False,
+        freeze: bool = False, standardize: bool = False,
     ) -> None:
-        super().__init__()
+        super().__init__(standardize=standardize)
         if width < 1:
             raise FoldlabError(f"small_cnn: width must be a positive int; got {width!r}")
         if reduction not in (4, 8):
@@ -69,7 +69,9 @@ class SmallCNN(Backbone):
 
 @BACKBONES.register(name="small_cnn")
 def small_cnn(
-    pretrained: bool | str = False, freeze: bool = False, width: int = 32, reduction: int = 8
+    pretrained: bool | str = False, freeze: bool = False, width: int = 32, reduction: int = 8,
+    standardize: bool = False,
 ) -> SmallCNN:
-    """A 4-layer CNN for CPU runs (quickstart, tests): ~0.24 M parameters at width 32."""
-    return SmallCNN(width, reduction=reduction, pretrained=pretrained, freeze=freeze)
+    """A 4-layer CNN for CPU runs (quickstart, tests): ~0.24 M parameters at width 32; ``standardize``: each
+    image normalised by its own channel statistics (:class:`~foldlab.backbones.base.Backbone`)."""
+    return SmallCNN(width, reduction=reduction, pretrained=pretrained, freeze=freeze, standardize=standardize)

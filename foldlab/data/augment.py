@@ -9,6 +9,12 @@ demos and cameras the network sees varied colours and framings.
 Optional **random erasing** (Zhong et al. 2020; off by default, ``erase > 0``) is the exception: it is drawn
 **per image**, a rectangle of random size, place and colour in a random share of the images, so that no single
 region (such as the arms, which move with time in every demo) can carry the whole time signal on its own.
+
+Optional **camera changes** (off by default), for recordings made with other cameras than the training ones:
+``rot90`` turns a sequence by a random multiple of 90 degrees and mirrors it half of the time (a camera can
+be mounted any way round over a table), ``gain`` multiplies each colour channel by its own factor (white
+balance, coloured light), ``grayscale`` drops colour from a share of the sequences, and ``noise`` adds sensor
+noise of a random strength (drawn per sequence, fresh in every frame, as a sensor's is).
 """
 
 from __future__ import annotations
@@ -80,6 +86,11 @@ class Augment:
             drawn per image, not per sequence (see the module docstring).
         erase_scale: area fraction range of the rectangle.
         erase_ratio: aspect ratio range of the rectangle (height / width).
+        rot90: turn each sequence by a random multiple of 90 degrees and mirror half of them.
+        gain: each channel's gain drawn in ``[1 - gain, 1 + gain]`` per sequence (0: off).
+        grayscale: probability that a sequence loses its colour.
+        noise: the largest standard deviation of Gaussian pixel noise (a sequence draws its own in
+            ``[0, noise]``; 0: off).
     """
 
     def __init__(
@@ -96,7 +107,16 @@ class Augment:
         erase: float = 0.0,
         erase_scale: tuple[float, float] = (0.02, 0.15),
         erase_ratio: tuple[float, float] = (0.3, 3.3),
+        rot90: bool = False,
+        gain: float = 0.0,
+        grayscale: float = 0.0,
+        noise: float = 0.0,
     ) -> None:
+        for name, value in (("gain", gain), ("grayscale", grayscale), ("noise", noise)):
+            if not 0.0 <= float(value) < 1.0:
+                raise FoldlabError(f"Augment: {name}={value!r} must be a number in [0, 1)")
+        self.rot90, self.gain = bool(rot90), float(gain)
+        self.grayscale, self.noise = float(grayscale), float(noise)
         steps: list[v2.Transform] = []
         if tuple(crop_scale) != (1.0, 1.0):
             steps.append(
@@ -126,8 +146,23 @@ class Augment:
 
     def __call__(self, images: torch.Tensor) -> torch.Tensor:
         """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W), then erasing."""
-        out = self.transform(images).clamp_(0.0, 1.0)
+        out = self._camera(self.transform(images)).clamp_(0.0, 1.0)
         return self._erase(out) if self.erase > 0 else out
+
+    def _camera(self, images: torch.Tensor) -> torch.Tensor:
+        """The optional camera changes, one draw for the whole sequence (noise: fresh per pixel)."""
+        if self.rot90:
+            images = torch.rot90(images, int(torch.randint(4, ()).item()), dims=(2, 3))
+            if torch.rand(()) < 0.5:
+                images = images.flip(3)
+        if self.gain:
+            images = images * torch.empty(1, 3, 1, 1).uniform_(1 - self.gain, 1 + self.gain).to(images.dtype)
+        if self.grayscale and torch.rand(()) < self.grayscale:
+            images = v2.functional.rgb_to_grayscale(images, num_output_channels=3).contiguous()  # not a view
+        if self.noise:
+            sigma = float(torch.rand(())) * self.noise
+            images = images + sigma * torch.randn_like(images)
+        return images
 
     def _erase(self, images: torch.Tensor) -> torch.Tensor:
         """One rectangle of a random colour in each of a random ``erase`` share of the images (in place)."""
@@ -160,4 +195,8 @@ class Augment:
 
     def __repr__(self) -> str:
         erase = f", erase={self.erase}, erase_scale={self.erase_scale}" if self.erase > 0 else ""
-        return f"Augment({self.transform}{erase})"
+        camera = ", ".join(
+            f"{k}={v}" for k, v in (("rot90", self.rot90), ("gain", self.gain), ("grayscale", self.grayscale),
+                                     ("noise", self.noise)) if v
+        )
+        return f"Augment({self.transform}{erase}{', ' + camera if camera else ''})"
