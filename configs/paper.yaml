@@ -9,6 +9,7 @@ evaluate_after_fit: true
 evaluate_args:
   aligner: {name: progress_dtw, max_step: 10}   # §5.3: steps of up to 10 frames (~1 s), open end, expert may go back
   fusion: {name: paper}                          # §4.3: reciprocal-cost weights, MAD outlier rejection
+  coordinate: time                               # §4.3: expert frame j is progress j / (M - 1)
 trainer:
   accelerator: auto
   devices: auto

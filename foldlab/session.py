@@ -69,7 +69,7 @@ class ScoringOptions:
     fusion: FusionSpec = "paper"
     max_step: int | None = None
     cameras: str = "mean"
-    coordinate: str = "time"
+    coordinate: str = "arc_length"  # label-free; beat the paper's time on 7 checkpoints (README "Training")
     band: str | None = None
 
     @classmethod

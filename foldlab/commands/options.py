@@ -152,9 +152,10 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--coordinate",
-        default="time",
-        help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; time is the "
-        "paper's, the default), or expert_labels (the experts' own progress.csv)",
+        default="arc_length",
+        help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; default: arc_length, "
+        "flat while an expert pauses; time is the paper's j/(M-1)), or expert_labels (the experts' own "
+        "progress.csv)",
     )
     g.add_argument(
         "--band",

@@ -89,8 +89,8 @@ class FoldDataModule(L.LightningDataModule):
             ``Augment`` options (``{brightness: 0.1, crop_scale: [0.9, 1.0]}``), the others keeping their
             defaults.
         fps: frame rate where neither meta.json nor the video container gives one.
-        synthesize: ``"quick"`` or ``"default"``: generate the synthetic dataset at ``root`` when it is
-        missing.
+        synthesize: a ``foldlab synth`` preset (``"quick"``, ``"default"``, ``"shifted"``): generate the
+        synthetic dataset at ``root`` when it is missing.
         split_fractions: (train, val, test) fractions when the dataset has no splits.json.
         expert_fraction: fraction of the training demos drawn as experts when there is no experts.txt.
         layout: ``"auto"``, ``"foldlab"`` or ``"folding"``.
@@ -129,8 +129,12 @@ class FoldDataModule(L.LightningDataModule):
     ) -> None:
         super().__init__()
         _augmentation(augment, image_size)  # a bad option fails here, not at the first batch
-        if synthesize is not None and synthesize not in ("quick", "default"):
-            raise FoldlabError(f"synthesize={synthesize!r}; accepted: 'quick', 'default' or None")
+        if synthesize is not None:
+            from foldlab.data.synth.presets import PRESETS  # only when asked: real data never needs it
+
+            if synthesize not in PRESETS:
+                accepted = ", ".join(map(repr, PRESETS))
+                raise FoldlabError(f"synthesize={synthesize!r}; accepted: {accepted} or None")
         if predict_split not in PREDICT_SPLITS:
             raise FoldlabError(
                 f"predict_split={predict_split!r}; accepted: "
@@ -159,9 +163,8 @@ class FoldDataModule(L.LightningDataModule):
         if not root.exists():
             if self.hparams.synthesize is None:
                 raise DatasetError(
-                    f"{root}: dataset folder does not exist; pass synthesize='quick' or 'default' to "
-                    "generate "
-                    "the synthetic dataset there, or point root at a dataset (DATA.md)"
+                    f"{root}: dataset folder does not exist; pass synthesize='quick', 'default' or "
+                    "'shifted' to generate the synthetic dataset there, or point root at a dataset (DATA.md)"
                 )
             from foldlab.data.synth import generate  # lazy: training on real data never imports the generator
 
