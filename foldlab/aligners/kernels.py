@@ -372,103 +372,206 @@ def _dtw_backtrack(dirs, i, j, path):
     return k
 
 
-_STRIP = 4  # query rows of a symmetric-pattern DTW swept together (see _dtw_strip)
+# Symmetric patterns without a window (the default) are swept by anti-diagonals, block by block. Along an
+# anti-diagonal no cell depends on another, so one vectorised loop computes all of them; row by row, every
+# cell waited for its left neighbour (an add and a compare: the row was one long dependency chain).
+_WAVE_COLS = 512  # expert frames per block: the block's skewed costs stay in L2
+_WAVE_ROWS = 128  # at most this many query rows per block
+_DIAG_F, _HORIZ_F, _VERT_F = float(DIAG), float(HORIZ), float(VERT)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _sym_cell(diag, left, up, c, w):
-    """One cell of symmetric1/2 DTW, with the tie order of ``dtw_row``: diagonal, horizontal, vertical.
-
-    Selects, not branches (which neighbour wins is a coin toss on real data). The diagonal and the
-    vertical candidate do not depend on this row's previous cell, so they are compared first, off the
-    row's dependency chain, which is then one add and one minimum; the tie order only shapes the code.
-    """
-    dv = diag + w * c
-    uv = up + c
-    lv = left + c
-    m1 = uv if uv < dv else dv
-    h = lv < dv
-    b = lv if h else dv
-    k = HORIZ if h else DIAG
-    return (lv if lv < m1 else m1), (VERT if uv < b else k)
+@njit(cache=True, nogil=True, inline="never")
+def _wave_diagonal(c, dg, upl, cur, ds, w):
+    # The cells of one anti-diagonal: cell t has local cost c[t], diagonal neighbour dg[t], upper neighbour
+    # upl[t] and left neighbour upl[t + 1]. Its own function, so that LLVM sees plain 1-D arrays and
+    # vectorises. The operations and tie order of dtw_row (diagonal, horizontal, vertical), as selects:
+    # which neighbour wins is a coin toss on real data. The direction is chosen as a float and converted
+    # once (a third fewer instructions than narrowing two comparison masks to int8 and blending).
+    for t in range(c.shape[0]):
+        cc = c[t]
+        dv = dg[t] + w * cc
+        uv = upl[t] + cc
+        lv = upl[t + 1] + cc
+        m1 = uv if uv < dv else dv
+        h = lv < dv
+        b = lv if h else dv
+        cur[t] = lv if lv < m1 else m1
+        code = _VERT_F if uv < b else (_HORIZ_F if h else _DIAG_F)
+        ds[t] = np.int8(code)
 
 
 @njit(cache=True, nogil=True)
-def _sym_cell_at(r, j, lc, prev, g, dirs, w):
-    """Cell (r, j) of a strip (row ``r`` of ``g``/``dirs``/``lc``, ``prev`` the row above the strip)."""
+def dtw_wave_block(cs, nr, nc, above, corner, left, last, right, ds, lanes, w, origin):
+    """One block of ``nr`` x ``nc`` cells of symmetric1/2 DTW (no window), anti-diagonal by anti-diagonal.
+
+    ``cs``: the block's local costs, skewed: cell (r, j) at ``cs[(r + j) * nr + r]``, so that each
+    anti-diagonal is contiguous; ``ds`` receives the directions in the same layout. ``above`` (nc,) and
+    ``corner``: the accumulated costs of the row above the block and of the cell above-left of it;
+    ``left`` (nr,): of the column left of it (``+inf`` outside the matrix). ``last`` (nc,) and ``right``
+    (nr,) receive the block's last row and last column. ``lanes``: (3, >= nr + 2) float64 scratch, the
+    last three anti-diagonals, lane ``r + 1`` for row ``r`` and lane 0 for the row above. ``origin``: the
+    block holds cell (0, 0), which is the local cost itself.
+    """
     inf = np.inf
-    up = prev[j] if r == 0 else g[r - 1, j]
-    diag = inf
-    left = inf
-    if j > 0:
-        diag = prev[j - 1] if r == 0 else g[r - 1, j - 1]
-        left = g[r, j - 1]
-    best, code = _sym_cell(diag, left, up, lc[r, j], w)
-    g[r, j] = best
-    dirs[r, j] = code
+    for p in range(3):
+        for q in range(nr + 2):
+            lanes[p, q] = inf
+    lanes[2, 0] = above[0]  # anti-diagonal -1: the row above at column 0 and the left column at row 0
+    lanes[2, 1] = left[0]
+    lanes[1, 0] = corner  # anti-diagonal -2: the corner
+    for k in range(nr + nc - 1):
+        p0 = k % 3
+        p1 = (k + 2) % 3
+        p2 = (k + 1) % 3
+        lo = max(0, k - nc + 1)
+        hi = min(nr - 1, k)
+        base = k * nr
+        _wave_diagonal(
+            cs[base + lo : base + hi + 1],
+            lanes[p2, lo : hi + 1],
+            lanes[p1, lo : hi + 2],
+            lanes[p0, lo + 1 : hi + 2],
+            ds[base + lo : base + hi + 1],
+            w,
+        )
+        if origin and k == 0:
+            lanes[p0, 1] = cs[0]
+            ds[0] = START
+        lanes[p0, 0] = above[k + 1] if k + 1 < nc else inf
+        if hi + 1 < nr:  # row hi + 1 enters at the next anti-diagonal: its left neighbour
+            lanes[p0, hi + 2] = left[hi + 1]
+        if k >= nr - 1:
+            last[k - nr + 1] = lanes[p0, nr]
+        if k >= nc - 1:
+            right[k - nc + 1] = lanes[p0, k - nc + 2]
 
 
 @njit(cache=True, nogil=True)
-def _dtw_strip(lc, prev, g, dirs, w):
-    """Four consecutive rows (not the first) of symmetric1/2 DTW without a window, in one sweep.
+def _skew_row(row, cs, r, nr):
+    # cs[(r + j) * nr + r] = row[j]: one row of a block into the anti-diagonal layout.
+    out = cs[r * (nr + 1) :: nr]
+    for j in range(row.shape[0]):
+        out[j] = row[j]
 
-    ``lc``/``g``/``dirs``: (4, M) local costs, accumulated costs and directions of the strip; ``prev``
-    (M,): the row above it. Row by row, every cell waits for its left neighbour (an add and a compare:
-    the row is one long dependency chain); here row ``r`` works on column ``t - r`` at step ``t``, so
-    four independent chains run side by side, their values carried in registers. The same operations
-    in the same order as ``dtw_row``: identical results.
-    """
-    m = prev.shape[0]
-    if m < 5:
-        for r in range(4):
-            for j in range(m):
-                _sym_cell_at(r, j, lc, prev, g, dirs, w)
-        return
-    for r in range(4):  # the ramp: row r up to column 3 - r
-        for j in range(4 - r):
-            _sym_cell_at(r, j, lc, prev, g, dirs, w)
-    l0 = lc[0]
-    l1 = lc[1]
-    l2 = lc[2]
-    l3 = lc[3]
-    g0 = g[0]
-    g1 = g[1]
-    g2 = g[2]
-    g3 = g[3]
-    d0 = dirs[0]
-    d1 = dirs[1]
-    d2 = dirs[2]
-    d3 = dirs[3]
-    n0 = g0[3]  # each row's latest cell (the next one's left neighbour)
-    n1 = g1[2]
-    n2 = g2[1]
-    n3 = g3[0]
-    p1 = g0[2]  # the row above's cell before its latest one (the next one's diagonal)
-    p2 = g1[1]
-    p3 = g2[0]
-    for t in range(4, m):
-        b0, k0 = _sym_cell(prev[t - 1], n0, prev[t], l0[t], w)
-        b1, k1 = _sym_cell(p1, n1, n0, l1[t - 1], w)
-        b2, k2 = _sym_cell(p2, n2, n1, l2[t - 2], w)
-        b3, k3 = _sym_cell(p3, n3, n2, l3[t - 3], w)
-        p1 = n0
-        p2 = n1
-        p3 = n2
-        n0 = b0
-        n1 = b1
-        n2 = b2
-        n3 = b3
-        g0[t] = b0
-        g1[t - 1] = b1
-        g2[t - 2] = b2
-        g3[t - 3] = b3
-        d0[t] = k0
-        d1[t - 1] = k1
-        d2[t - 2] = k2
-        d3[t - 3] = k3
-    for r in range(1, 4):  # the ramp down: row r from column m - r
-        for j in range(m - r, m):
-            _sym_cell_at(r, j, lc, prev, g, dirs, w)
+
+@njit(cache=True, nogil=True)
+def _blas_cost_block(x, xsq, yb, ysq, tau, tile, cs):
+    """The local costs of the block ``x`` (nr, d) x ``yb`` (d, nc) into the skewed ``cs`` (see
+    :func:`dtw_wave_block`): one BLAS product into ``tile`` (nr, nc), the distances from the squared
+    norms (the cells where that cancels computed directly, as :func:`blas_cost_rows`)."""
+    nr = x.shape[0]
+    nc = yb.shape[1]
+    np.dot(x, yb, tile)
+    ythr = np.empty_like(ysq)
+    for j in range(nc):
+        ythr[j] = tau * ysq[j]
+    for r in range(nr):
+        row = tile[r]
+        xt = tau * xsq[r]
+        if _costs_from_dots(xsq[r], xt, ysq, ythr, row) > 0:
+            for j in range(nc):
+                c = row[j]
+                if c * c < xt + ythr[j]:
+                    row[j] = direct_cost(x[r], yb, j)
+        _skew_row(row, cs, r, nr)
+
+
+@njit(cache=True, nogil=True)
+def _wave_backtrack(ds, rb, cb, n, i, j, path):
+    """``_dtw_backtrack`` from cell (i, j) over the blocks' skewed directions ``ds`` (row block, column
+    block, flat), blocks of ``rb`` x ``cb`` cells, ``n`` query frames."""
+    k = path.shape[0] - 1
+    path[k, 0] = i
+    path[k, 1] = j
+    while True:
+        br = i // rb
+        bc = j // cb
+        nr = min(rb, n - br * rb)
+        r = i - br * rb
+        code = ds[br, bc, (r + j - bc * cb) * nr + r]
+        if code == DIAG:
+            i -= 1
+            j -= 1
+        elif code == HORIZ:
+            j -= 1
+        elif code == VERT:
+            i -= 1
+        else:
+            break
+        k -= 1
+        path[k, 0] = i
+        path[k, 1] = j
+    return k
+
+
+@njit(cache=True, nogil=True)
+def _dtw_wave_pair(x, yt, start, stop, pattern, open_end, path):
+    """Symmetric1/2 DTW without a window (``dtw_pair``'s default case), block by block: the local costs
+    of a block (one BLAS product, or direct where ``d`` is small), then its anti-diagonal sweep."""
+    n = x.shape[0]
+    d = x.shape[1]
+    m = stop - start
+    w = 2.0 if pattern == SYMMETRIC2 else 1.0
+    cb = min(m, _WAVE_COLS)
+    rb = min(n, _WAVE_ROWS)
+    blas = d >= _BLAS_MIN_DIM
+    if blas:
+        rows = _BLAS_WORK // (cb * d) // 4 * 4
+        if rows < 8:
+            blas = False
+        else:
+            rb = min(rb, rows)
+    nbr = (n + rb - 1) // rb
+    nbc = (m + cb - 1) // cb
+    ds = np.empty((nbr, nbc, (rb + cb - 1) * rb), dtype=np.int8)
+    cs = np.empty((rb + cb - 1) * rb, dtype=yt.dtype)
+    tile = np.empty(rb * cb, dtype=yt.dtype)
+    lanes = np.empty((3, rb + 2), dtype=np.float64)
+    above = np.full(m, np.inf)
+    below = np.empty(m, dtype=np.float64)
+    left = np.empty(rb, dtype=np.float64)
+    right = np.empty(rb, dtype=np.float64)
+    if blas:
+        xsq = squared_norms(x)
+        tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
+        yblocks = np.empty(d * m, dtype=yt.dtype)  # block bc: (d, nc) C-contiguous at d * c0
+        for bc in range(nbc):
+            c0 = bc * cb
+            c1 = min(m, c0 + cb)
+            dst = yblocks[d * c0 : d * c1].reshape((d, c1 - c0))
+            for f in range(d):
+                src = yt[f, start + c0 : start + c1]
+                out = dst[f]
+                for j in range(c1 - c0):
+                    out[j] = src[j]
+        ysq = squared_norms_t(yt[:, start:stop])
+    for br in range(nbr):
+        i0 = br * rb
+        i1 = min(n, i0 + rb)
+        nr = i1 - i0
+        for t in range(nr):
+            left[t] = np.inf
+        for bc in range(nbc):
+            c0 = bc * cb
+            c1 = min(m, c0 + cb)
+            nc = c1 - c0
+            t = tile[: nr * nc].reshape((nr, nc))
+            if blas:
+                yb = yblocks[d * c0 : d * c1].reshape((d, nc))
+                _blas_cost_block(x[i0:i1], xsq[i0:i1], yb, ysq[c0:c1], tau, t, cs)
+            else:
+                for r in range(nr):
+                    local_cost_row(x[i0 + r], yt, start + c0, start + c1, t[r])
+                    _skew_row(t[r], cs, r, nr)
+            corner = above[c0 - 1] if c0 > 0 else np.inf
+            top = above[c0:c1]
+            origin = i0 + c0 == 0
+            dtw_wave_block(cs, nr, nc, top, corner, left, below[c0:c1], right, ds[br, bc], lanes, w, origin)
+            left, right = right, left
+        above, below = below, above
+    jend = dtw_select_end(above, n, pattern, open_end)
+    first = _wave_backtrack(ds, rb, cb, n, n - 1, jend, path)
+    return dtw_path_cost(x, yt, start, path, first, pattern), first
 
 
 @njit(cache=True, nogil=True)
@@ -492,45 +595,28 @@ def dtw_path_cost(x, yt, start, path, first, pattern):
 
 
 @njit(cache=True, nogil=True)
-def _dtw_rows(i0, i1, n, lc, prev, cur, g, dirs, pattern, window):
-    """Rows ``i0 .. i1 - 1`` of the accumulated cost from their local costs ``lc`` (i1 - i0, M); the last
-    one ends up in ``prev``. Symmetric patterns without a window sweep four rows at a time."""
-    strips = window < 0 and pattern != ASYMMETRIC
-    w = 2.0 if pattern == SYMMETRIC2 else 1.0
-    i = i0
-    while i < i1:
-        if strips and i >= 1 and i + _STRIP <= i1:
-            _dtw_strip(lc[i - i0 : i - i0 + _STRIP], prev, g, dirs[i : i + _STRIP], w)
-            prev[:] = g[_STRIP - 1]
-            i += _STRIP
-        else:
-            dtw_row(i, lc[i - i0], prev, cur, dirs[i], pattern, window)
-            prev[:] = cur
-            i += 1
-
-
-@njit(cache=True, nogil=True)
 def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
     """Canonical DTW of query ``x`` (N, d) against expert ``yt[:, start:stop]``.
 
     ``path``: (N + M, 2) int64 buffer, filled from its end. Returns ``(cost, first)``: the path is
     ``path[first:]``; ``cost`` is ``inf`` (and the path empty) when no path fits the window.
 
-    Two stages, tile by tile: the local costs of up to 64 query rows by one BLAS product
-    (:func:`blas_cost_rows`), then the recursion over those rows (symmetric patterns without a window
-    four rows at a time, ``_dtw_strip``). The GEMM form can differ from the direct distance in its
-    last bits, so it only chooses the path: the cost returned is the path's, recomputed with direct
-    distances in the recursion's order (:func:`dtw_path_cost`) -- the number that streaming
-    (``dtw_online_step``, direct distances throughout) reports for the same path. Experts too long for
-    a 4-row BLAS tile (see ``_BLAS_WORK``) take direct distances row by row.
+    Two stages, block by block: the local costs of a block by one BLAS product (``|x|^2 + |y|^2 -
+    2 x.y``, the cancelling cells direct; direct distances throughout where ``d < 4``), then the
+    recursion over the block (symmetric patterns without a window by anti-diagonals,
+    :func:`dtw_wave_block`; the others row by row, :func:`dtw_row`). The GEMM form can differ from the
+    direct distance in its last bits, so it only chooses the path: the cost returned is the path's,
+    recomputed with direct distances in the recursion's order (:func:`dtw_path_cost`) -- the number
+    that streaming (``dtw_online_step``, direct distances throughout) reports for the same path.
     """
+    if window < 0 and pattern != ASYMMETRIC:
+        return _dtw_wave_pair(x, yt, start, stop, pattern, open_end, path)
     n = x.shape[0]
     d = x.shape[1]
     m = stop - start
     rows = min(blas_rows(m, d), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
     prev = np.empty(m, dtype=np.float64)
     cur = np.empty(m, dtype=np.float64)
-    g = np.empty((_STRIP, m), dtype=np.float64)
     dirs = np.empty((n, m), dtype=np.int8)
     if rows > 0:
         ye = yt if start == 0 and stop == yt.shape[1] else np.ascontiguousarray(yt[:, start:stop])
@@ -541,14 +627,15 @@ def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
         for i0 in range(0, n, rows):
             i1 = min(n, i0 + rows)
             blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, lc)
-            _dtw_rows(i0, i1, n, lc, prev, cur, g, dirs, pattern, window)
-    else:
-        lc = np.empty((_STRIP, m), dtype=yt.dtype)
-        for i0 in range(0, n, _STRIP):
-            i1 = min(n, i0 + _STRIP)
             for i in range(i0, i1):
-                local_cost_row(x[i], yt, start, stop, lc[i - i0])
-            _dtw_rows(i0, i1, n, lc, prev, cur, g, dirs, pattern, window)
+                dtw_row(i, lc[i - i0], prev, cur, dirs[i], pattern, window)
+                prev, cur = cur, prev
+    else:
+        lc1 = np.empty(m, dtype=yt.dtype)
+        for i in range(n):
+            local_cost_row(x[i], yt, start, stop, lc1)
+            dtw_row(i, lc1, prev, cur, dirs[i], pattern, window)
+            prev, cur = cur, prev
     jend = dtw_select_end(prev, n, pattern, open_end)
     if prev[jend] == np.inf:
         return np.inf, path.shape[0]
