@@ -1,19 +1,27 @@
 """The off-track alarm (beyond the paper; docs/EVALUATION.md "Uncertainty and alarms").
 
-Progress says *how far* an execution is; process monitoring also needs *whether it is on track*. The alarm
-reads what the alignment already has: at frame t each expert e is matched to a frame j_e(t); on track, the
-frame looks like the experts' frames at that point, off track (a fake fold, random motion, an empty table, a
-missed fold, another method) it does not. The score is
+Progress says *how far* an execution is; process monitoring also needs *whether it is on track*. On track,
+the last few seconds look like a stretch of some normal demo; off track (a fake fold, random motion, an
+empty table, another method, a missed fold) no normal demo went that way. The score reads a frame's
+*history*: the embeddings of frames t, t-3, ..., t-24 (``lags``; frame 0 stands in before the start),
+stacked into one vector, and its mean distance to the ``neighbours`` nearest such vectors of the normal
+demos (the experts and, through :func:`session_alarm`, the dataset's train demos):
 
-    score(t) = mean over the last ``window`` frames of  min_e || x_t - y_e[j_e(t)] ||  /  reference
+    score(t) = mean over the last ``window`` frames of  knn_distance(history(t), bank)  /  reference
 
-the distance to the nearest matched expert frame (on track, at least one expert did it this way), over
-``reference``, the median of the same distance measured on the experts themselves (each expert streamed
-against the others, leave-one-out): a score of 1 means "as far from the experts as they are from each
-other". The nearest expert beat the median over experts and a per-stage reference in a screening on the
-quickstart model (ROC AUC 0.85 vs 0.84 and 0.80 on fake-fold and random-motion frames). Everything is
-causal: a monitor can raise the alarm at the frame it happens. The threshold is set on demos the user calls
-normal (the val split) for the false-alarm rate the user asks (:meth:`OffTrackAlarm.calibrate`).
+``reference`` is the median of the same distance measured on the bank itself, each demo against the others
+(leave-one-out): 1 means "as far from the normal demos as they are from each other". Everything is causal (a
+monitor raises the alarm at the frame it happens) and label-free: no progress.csv, phase or anything only a
+generator knows. The threshold is set on demos the user calls normal (the val split; with
+``include_bank``, the bank's leave-one-out scores too) for the false-alarm rate the user asks
+(:meth:`OffTrackAlarm.calibrate`).
+
+Why this score (README "Is the execution on track?"): a single frame looks normal in most off-track
+cases (a fake fold passes through the poses of a fold; an air fold's frames are a fold's frames), a
+history of 2.4 s does not. On the quickstart checkpoint it beat the previous score (the distance to the
+nearest matched expert frame, ``method="matched"``, kept for comparison), the experts' disagreement, the
+alignment cost, a progress drop, a discounted-DTW match to the normal demos and val-normalised combinations
+of these, in distribution and on the shifted set.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from foldlab.errors import FoldlabError
 
 __all__ = [
     "ALARM_SCENARIOS",
+    "HISTORY_LAGS",
     "AlarmStream",
     "OffTrackAlarm",
     "alarm_roc",
@@ -36,37 +45,87 @@ __all__ = [
     "session_alarm",
 ]
 
+#: frames back whose embeddings make a frame's history (10 fps: 2.4 s)
+HISTORY_LAGS = (0, 3, 6, 9, 12, 15, 18, 21, 24)
+METHODS = ("history", "matched")
+
 
 class OffTrackAlarm:
-    """Per-frame off-track score over a :class:`foldlab.progress.ProgressEstimator`'s experts.
+    """Per-frame off-track score over a :class:`foldlab.progress.ProgressEstimator`'s experts and a bank of
+    normal demos.
 
     Args:
-        estimator: the progress estimator whose experts and aligner define "on track".
-        window: causal smoothing, in frames (1 = none).
+        estimator: the progress estimator; its experts are normal demos (and define the cameras).
+        normal: more normal demos' embeddings (V, T, d) for the bank (e.g. the train split; not the demos
+            the alarm is calibrated on).
+        method: ``history`` (the default: a frame's history against the bank) or ``matched`` (the distance
+            to the nearest matched expert frame, the first alarm's score; ``normal`` is not used).
+        lags: the frames back that make a history (``history``).
+        neighbours: how many nearest bank histories are averaged (``history``).
+        window: causal smoothing of the score, in frames (1 = none).
         threshold: score above which a frame is off track (None until :meth:`calibrate` sets it).
-        reference: the experts' own distance scale (computed from the experts when None).
+        reference: the bank's own distance scale (computed leave-one-out when None).
     """
 
     def __init__(
         self,
         estimator: Any,
         *,
-        window: int = 3,
+        normal: Sequence[np.ndarray] = (),
+        method: str = "history",
+        lags: Sequence[int] = HISTORY_LAGS,
+        neighbours: int = 3,
+        window: int = 1,
         threshold: float | None = None,
         reference: float | None = None,
     ) -> None:
         if int(window) < 1:
             raise FoldlabError(f"alarm window: {window!r}; expected a number of frames >= 1")
+        if method not in METHODS:
+            raise FoldlabError(f"alarm method: {method!r}; choose one of {', '.join(METHODS)}")
+        lags = tuple(int(k) for k in lags)
+        if not lags or lags[0] != 0 or any(k < 0 for k in lags):
+            raise FoldlabError(f"alarm lags: {lags!r}; expected frames back, starting with 0, e.g. (0, 3, 6)")
+        if int(neighbours) < 1:
+            raise FoldlabError(f"alarm neighbours: {neighbours!r}; expected >= 1")
         self.estimator = estimator
+        self.method = method
+        self.lags = lags
+        self.neighbours = int(neighbours)
         self.window = int(window)
         self.threshold = None if threshold is None else float(threshold)
         self.rate: float | None = None
+        bank = [*estimator.experts, *(estimator._check_demo(d) for d in normal)]
+        self._bank_demos = len(bank)
+        if method == "history":
+            self._parts = [self._histories(self._features(d)) for d in bank]
+            self._bank = np.concatenate(self._parts)
+            self._bank_sq = np.einsum("ij,ij->i", self._bank, self._bank)
+        #: the bank's leave-one-out raw scores (``history``, two or more bank demos), for calibration
+        self.bank_raw: list[np.ndarray] = []
         self.reference = float(reference) if reference is not None else self._reference()
 
-    # -- distances ------------------------------------------------------------------------------
-    def _distances(self, chans: np.ndarray, index: np.ndarray) -> np.ndarray:
+    # -- the history score ----------------------------------------------------------------------
+    def _features(self, demo: np.ndarray) -> np.ndarray:
+        """(T, K * d') per-frame vectors: the estimator's channels side by side."""
+        chans = self.estimator.cameras.channels(np.asarray(demo, dtype=np.float64))
+        return np.ascontiguousarray(chans.transpose(1, 0, 2).reshape(chans.shape[1], -1))
+
+    def _histories(self, feats: np.ndarray) -> np.ndarray:
+        """(T, len(lags) * D): each frame's features and those ``lags`` frames back (frame 0 before it)."""
+        t = np.arange(feats.shape[0])
+        return np.concatenate([feats[np.maximum(t - k, 0)] for k in self.lags], axis=1)
+
+    def _knn(self, q: np.ndarray, bank: np.ndarray, bank_sq: np.ndarray) -> np.ndarray:
+        d2 = np.einsum("ij,ij->i", q, q)[:, None] + bank_sq[None] - 2.0 * (q @ bank.T)
+        k = min(self.neighbours, bank.shape[0])
+        near = np.partition(d2, k - 1, axis=1)[:, :k] if k < bank.shape[0] else d2
+        return np.sqrt(np.maximum(near, 0.0)).mean(axis=1)
+
+    # -- the matched score (the first alarm) ----------------------------------------------------
+    def _distances(self, chans: np.ndarray, index: np.ndarray, estimator: Any = None) -> np.ndarray:
         """(C, T) distance of each frame's channel to each candidate's matched expert frame."""
-        est = self.estimator
+        est = self.estimator if estimator is None else estimator
         out = np.empty(index.shape)
         for c, (e, k) in enumerate(est.candidates):
             expert = est.channels[k][e]
@@ -74,30 +133,39 @@ class OffTrackAlarm:
             out[c] = np.linalg.norm(chans[k] - expert[j], axis=-1)
         return out
 
-    def _raw(self, estimator: Any, demo: np.ndarray) -> np.ndarray:
+    def _matched(self, estimator: Any, demo: np.ndarray) -> np.ndarray:
         x = estimator._check_demo(demo)
         details = estimator.score_details(x, mode="causal")
-        saved, self.estimator = self.estimator, estimator
-        try:
-            return self._distances(estimator.cameras.channels(x), details.expert_index).min(axis=0)
-        finally:
-            self.estimator = saved
+        return self._distances(estimator.cameras.channels(x), details.expert_index, estimator).min(axis=0)
+
+    def _raw(self, demo: np.ndarray) -> np.ndarray:
+        x = self.estimator._check_demo(demo)
+        if self.method == "matched":
+            return self._matched(self.estimator, x)
+        return self._knn(self._histories(self._features(x)), self._bank, self._bank_sq)
 
     def _reference(self) -> float:
         from foldlab.progress import ProgressEstimator
 
         est = self.estimator
-        experts = est.experts
-        if len(experts) < 2:
+        if self.method == "history":
+            if len(self._parts) < 2:
+                return 1.0
+            sizes = np.cumsum([0] + [p.shape[0] for p in self._parts])
+            for i, part in enumerate(self._parts):
+                keep = np.r_[0 : sizes[i], sizes[i + 1] : sizes[-1]]
+                self.bank_raw.append(self._knn(part, self._bank[keep], self._bank_sq[keep]))
+            ref = float(np.median(np.concatenate(self.bank_raw)))
+        elif len(est.experts) < 2:
             # One expert: the scale of one frame step along it stands in for "expert to expert".
             steps = [np.linalg.norm(np.diff(ch[0], axis=0), axis=-1) for ch in est.channels]
             ref = float(np.median(np.concatenate(steps)))
         else:
             dists = []
-            for i, expert in enumerate(experts):
-                others = [e for j, e in enumerate(experts) if j != i]
+            for i, expert in enumerate(est.experts):
+                others = [e for j, e in enumerate(est.experts) if j != i]
                 loo = ProgressEstimator(others, aligner=est.aligner, fusion=est.fusion, cameras=est.cameras)
-                dists.append(self._raw(loo, expert))
+                dists.append(self._matched(loo, expert))
             ref = float(np.median(np.concatenate(dists)))
         return ref if ref > 0 else 1.0
 
@@ -110,7 +178,7 @@ class OffTrackAlarm:
 
     def scores(self, demo: np.ndarray) -> np.ndarray:
         """The causal off-track score (T,) of a demo's embeddings (V, T, d); what a stream would say."""
-        return self._smooth(self._raw(self.estimator, demo) / self.reference)
+        return self._smooth(self._raw(demo) / self.reference)
 
     def off_track(self, scores: np.ndarray) -> np.ndarray:
         """Frames whose score is above the calibrated threshold (bool)."""
@@ -121,14 +189,19 @@ class OffTrackAlarm:
             )
         return np.asarray(scores) > self.threshold
 
-    def calibrate(self, normal: Sequence[np.ndarray], rate: float = 0.05) -> float:
-        """Set the threshold so that a fraction ``rate`` of the frames of ``normal`` demos raise the alarm."""
+    def calibrate(
+        self, normal: Sequence[np.ndarray], rate: float = 0.05, *, include_bank: bool = False
+    ) -> float:
+        """Set the threshold so that a fraction ``rate`` of the frames of ``normal`` demos raise the alarm
+        (with ``include_bank``, of those frames and the bank's leave-one-out scores together)."""
         if not 0.0 < float(rate) < 1.0:
             raise FoldlabError(f"false-alarm rate: {rate!r}; expected a fraction between 0 and 1, e.g. 0.05")
         if not normal:
             raise FoldlabError("alarm calibration needs at least one normal demo (the val split is empty)")
-        s = np.concatenate([self.scores(d) for d in normal])
-        self.threshold = float(np.quantile(s, 1.0 - float(rate)))
+        parts = [self.scores(d) for d in normal]
+        if include_bank:
+            parts += [self._smooth(r / self.reference) for r in self.bank_raw]
+        self.threshold = float(np.quantile(np.concatenate(parts), 1.0 - float(rate)))
         self.rate = float(rate)
         return self.threshold
 
@@ -137,32 +210,52 @@ class OffTrackAlarm:
         return AlarmStream(self)
 
     def record(self) -> dict[str, Any]:
-        return {
-            "window": self.window,
-            "reference": self.reference,
-            "threshold": self.threshold,
-            "rate": self.rate,
-        }
+        out: dict[str, Any] = {"method": self.method, "window": self.window}
+        if self.method == "history":
+            out.update(
+                lags=list(self.lags),
+                neighbours=self.neighbours,
+                bank_demos=self._bank_demos,
+                bank_frames=int(self._bank.shape[0]),
+            )
+        return {**out, "reference": self.reference, "threshold": self.threshold, "rate": self.rate}
 
 
 class AlarmStream:
-    """One frame at a time: give the frame's embeddings (V, d) and the progress stream's ``last`` details."""
+    """One frame at a time: give the frame's embeddings (V, d) and the progress stream's ``last`` details
+    (``matched`` reads the matched expert frames from them; ``history`` needs only the embeddings)."""
 
     def __init__(self, alarm: OffTrackAlarm) -> None:
         self.alarm = alarm
         self._recent: deque[float] = deque(maxlen=alarm.window)
+        self._past: deque[np.ndarray] = deque(maxlen=max(alarm.lags) + 1)
+        self._first: np.ndarray | None = None
 
     def reset(self) -> None:
         self._recent.clear()
+        self._past.clear()
+        self._first = None
 
-    def update(self, embedding: np.ndarray, details: Any) -> float:
-        est = self.alarm.estimator
+    def update(self, embedding: np.ndarray, details: Any = None) -> float:
+        alarm = self.alarm
+        est = alarm.estimator
         a = np.asarray(embedding, dtype=np.float64)
         if a.ndim == 1:
             a = a[None]
-        chans = est.cameras.channels(a[:, None, :])
-        d = self.alarm._distances(chans, np.asarray(details.expert_index).reshape(-1, 1))
-        self._recent.append(float(d[:, 0].min()) / self.alarm.reference)
+        if alarm.method == "matched":
+            if details is None:
+                raise FoldlabError("the matched alarm needs the progress stream's details (stream.last)")
+            chans = est.cameras.channels(a[:, None, :])
+            raw = float(alarm._distances(chans, np.asarray(details.expert_index).reshape(-1, 1))[:, 0].min())
+        else:
+            f = alarm._features(a[:, None, :])[0]
+            if self._first is None:
+                self._first = f
+            self._past.append(f)
+            n = len(self._past)
+            q = np.concatenate([self._past[-1 - k] if k < n else self._first for k in alarm.lags])[None]
+            raw = float(alarm._knn(q, alarm._bank, alarm._bank_sq)[0])
+        self._recent.append(raw / alarm.reference)
         return float(np.mean(self._recent))
 
     def off_track(self, score: float) -> bool:
@@ -232,16 +325,34 @@ def alarm_roc(
 
 
 def session_alarm(
-    session: Any, rate: float = 0.05, *, window: int = 3, split: str = "val"
+    session: Any,
+    rate: float = 0.05,
+    *,
+    window: int = 1,
+    split: str = "val",
+    bank_split: str | None = "train",
+    include_bank: bool = False,
+    method: str = "history",
 ) -> OffTrackAlarm | None:
-    """An alarm over ``session``'s experts, calibrated on its dataset's ``split`` (the demos it calls normal)
-    for the false-alarm ``rate``; None when the session has no such demos (a bundle, an empty val split)."""
+    """An alarm over ``session``'s experts and its dataset's ``bank_split`` demos (the normal demos besides
+    the experts; None: the experts alone), calibrated on the ``split`` demos (the demos the user calls normal,
+    never in the bank) for the false-alarm ``rate``; None when the session has no such demos (a bundle, an
+    empty val split)."""
     index = getattr(session, "index", None)
     normal = index.split(split) if index is not None else []
     if not normal:
         return None
-    alarm = OffTrackAlarm(session.estimator, window=window)
-    alarm.calibrate([session_embeddings(session, d) for d in normal], rate)
+    experts = {d.id for d in session.experts}
+    calib = {d.id for d in normal}
+    bank = (
+        []
+        if bank_split is None or method != "history"
+        else [d for d in index.split(bank_split) if d.id not in experts and d.id not in calib]
+    )
+    alarm = OffTrackAlarm(
+        session.estimator, normal=[session_embeddings(session, d) for d in bank], method=method, window=window
+    )
+    alarm.calibrate([session_embeddings(session, d) for d in normal], rate, include_bank=include_bank)
     return alarm
 
 

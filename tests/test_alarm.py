@@ -29,13 +29,23 @@ class _Demo:
         self.num_frames = n
 
 
+def _normal(k: int, rng: np.random.Generator, n: int = 70) -> list[np.ndarray]:
+    return [_path(n + int(rng.integers(-8, 9)), rng) for _ in range(k)]
+
+
 @pytest.fixture(scope="module")
-def alarm() -> OffTrackAlarm:
+def bank() -> list[np.ndarray]:
+    """Normal demos besides the experts (the train split's part in a session)."""
+    return _normal(12, np.random.default_rng(10))
+
+
+@pytest.fixture(scope="module")
+def alarm(bank: list[np.ndarray]) -> OffTrackAlarm:
     rng = np.random.default_rng(0)
     experts = [_path(60 + 5 * k, rng) for k in range(3)]
     est = ProgressEstimator(experts, aligner={"name": "progress_dtw", "max_step": 3})
-    a = OffTrackAlarm(est, window=3)
-    a.calibrate([_path(70, rng) for _ in range(6)], rate=0.05)
+    a = OffTrackAlarm(est, normal=bank)
+    a.calibrate(_normal(6, rng), rate=0.05)
     return a
 
 
@@ -53,35 +63,87 @@ def test_off_track_frames_score_high_and_normal_ones_do_not(alarm: OffTrackAlarm
     )
     assert report["roc_auc"] > 0.95 and report["on_track_frames"] == 80 and report["off_track_frames"] == 40
     assert 0.0 <= report["false_alarm_rate"] < 0.2
+    assert report["method"] == "history" and report["bank_demos"] == 3 + 12
 
 
-def test_calibration_gives_the_rate_asked_on_the_calibration_demos(alarm: OffTrackAlarm) -> None:
+def test_the_history_sees_what_one_frame_cannot(alarm: OffTrackAlarm, bank: list[np.ndarray]) -> None:
+    """Frames that each lie on the normal curve, visited in an order no normal demo goes (back and forth):
+    one frame's nearest normal frame is close, the history's is not."""
+    rng = np.random.default_rng(5)
+    n = 80
+    s = np.r_[np.linspace(0, 0.4, 30), 0.4 + 0.15 * np.abs(np.sin(np.linspace(0, 6 * np.pi, n - 30)))]
+    wrong = np.stack([np.cos(3 * s + k) * (1 + k / D) for k in range(D)], axis=1)[None]
+    wrong = wrong + rng.normal(0, 0.05, wrong.shape)
+    normals = _normal(4, rng, n)
+    one_frame = OffTrackAlarm(alarm.estimator, normal=bank, lags=(0,))
+
+    def auc(a: OffTrackAlarm) -> float:
+        scored = [(_Demo("nominal", d.shape[1]), a.scores(d)) for d in normals]
+        scored.append((_Demo("fake_fold", n, (30, n - 1)), a.scores(wrong)))
+        return alarm_roc(a, scored)["roc_auc"]
+
+    assert auc(alarm) > 0.9
+    assert auc(one_frame) < 0.75
+
+
+def test_scores_of_normal_demos_sit_near_one(alarm: OffTrackAlarm) -> None:
+    """The reference is the bank's own leave-one-out distance: a fresh normal demo scores about 1."""
+    s = np.concatenate([alarm.scores(d) for d in _normal(6, np.random.default_rng(6))])
+    assert 0.6 < np.median(s) < 1.6
+    assert np.median(np.concatenate(alarm.bank_raw)) == pytest.approx(alarm.reference)
+
+
+def test_calibration_gives_the_rate_asked_on_the_calibration_demos(
+    alarm: OffTrackAlarm, bank: list[np.ndarray]
+) -> None:
     rng = np.random.default_rng(2)
-    normal = [_path(70, rng) for _ in range(6)]
-    a = OffTrackAlarm(alarm.estimator, window=3, reference=alarm.reference)
+    normal = _normal(6, rng)
+    a = OffTrackAlarm(alarm.estimator, normal=bank, reference=alarm.reference)
+    assert not a.bank_raw  # a given reference: no leave-one-out pass
     for rate in (0.02, 0.1, 0.3):
         a.calibrate(normal, rate)
         observed = np.mean(np.concatenate([a.off_track(a.scores(d)) for d in normal]))
         assert abs(observed - rate) < 0.01
+    # with the bank's leave-one-out scores pooled in, the rate holds on the pool
+    for rate in (0.05, 0.2):
+        alarm_pool = OffTrackAlarm(alarm.estimator, normal=bank)
+        alarm_pool.calibrate(normal, rate, include_bank=True)
+        pool = np.concatenate([alarm_pool.scores(d) for d in normal] + [r / alarm_pool.reference
+                                                                          for r in alarm_pool.bank_raw])
+        assert abs(np.mean(alarm_pool.off_track(pool)) - rate) < 0.01
 
 
-def test_stream_equals_offline_scores(alarm: OffTrackAlarm) -> None:
+@pytest.mark.parametrize("method", ["history", "matched"])
+def test_stream_equals_offline_scores(alarm: OffTrackAlarm, method: str) -> None:
+    a = alarm if method == "history" else OffTrackAlarm(alarm.estimator, method="matched", window=3)
     demo = _path(50, np.random.default_rng(3))
-    progress, scores = alarm.estimator.stream(), alarm.stream()
-    streamed = []
-    for t in range(demo.shape[1]):
-        progress.update(demo[:, t])
-        streamed.append(scores.update(demo[:, t], progress.last))
-    np.testing.assert_allclose(streamed, alarm.scores(demo), rtol=1e-9, atol=1e-12)
+    progress, scores = a.estimator.stream(), a.stream()
+    for _ in range(2):  # a reset stream starts over
+        streamed = []
+        for t in range(demo.shape[1]):
+            progress.update(demo[:, t])
+            streamed.append(scores.update(demo[:, t], progress.last))
+        np.testing.assert_allclose(streamed, a.scores(demo), rtol=1e-9, atol=1e-12)
+        progress.reset()
+        scores.reset()
 
 
 def test_bad_options_are_clear_errors(alarm: OffTrackAlarm) -> None:
+    est = alarm.estimator
     with pytest.raises(FoldlabError, match="false-alarm rate"):
         alarm.calibrate([_path(30, np.random.default_rng(4))], rate=1.5)
     with pytest.raises(FoldlabError, match="window"):
-        OffTrackAlarm(alarm.estimator, window=0)
+        OffTrackAlarm(est, window=0)
     with pytest.raises(FoldlabError, match="threshold"):
-        OffTrackAlarm(alarm.estimator, reference=1.0).off_track(np.zeros(3))
+        OffTrackAlarm(est, reference=1.0).off_track(np.zeros(3))
+    with pytest.raises(FoldlabError, match="method"):
+        OffTrackAlarm(est, method="nearest")
+    with pytest.raises(FoldlabError, match="lags"):
+        OffTrackAlarm(est, lags=(3, 6))
+    with pytest.raises(FoldlabError, match="neighbours"):
+        OffTrackAlarm(est, neighbours=0)
+    with pytest.raises(FoldlabError, match="does not match the experts"):
+        OffTrackAlarm(est, normal=[np.zeros((1, 20, D + 1))])
 
 
 @pytest.fixture(scope="module")
