@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from foldlab.aligners.kernels import transpose_into
+from foldlab.aligners.kernels import all_finite, transpose_into
 from foldlab.errors import FoldlabError
 
 __all__ = [
@@ -76,6 +76,15 @@ class Alignment:
         return sums[:n] / counts[:n]
 
 
+def _finite(arr: np.ndarray) -> bool:
+    """``np.isfinite(arr).all()``, by a compiled pass where ``arr`` is contiguous float32/float64."""
+    if arr.dtype.kind != "f":
+        return True
+    if arr.dtype in (np.float32, np.float64) and arr.flags.c_contiguous:
+        return bool(all_finite(arr.reshape(-1)))
+    return bool(np.all(np.isfinite(arr)))
+
+
 def as_sequence(array: object, name: str, *, min_len: int = 1, dim: int | None = None) -> np.ndarray:
     """Check and convert one (T, d) sequence of embeddings to a C-contiguous float array.
 
@@ -96,7 +105,7 @@ def as_sequence(array: object, name: str, *, min_len: int = 1, dim: int | None =
         raise FoldlabError(
             f"{name}: embedding dimension {arr.shape[1]} (shape {arr.shape}) but expected {dim}"
         )
-    if not np.all(np.isfinite(arr)):
+    if not _finite(arr):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise FoldlabError(
             f"{name}: non-finite value {arr[tuple(bad)]} at frame {bad[0]}, coordinate {bad[1]} "
@@ -227,7 +236,7 @@ class OnlineAligner(abc.ABC):
         x = np.asarray(frame)
         if x.ndim != 1 or x.shape[0] != self.dim:
             raise FoldlabError(f"frame {self.t}: expected shape ({self.dim},); got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        if not _finite(x):
             raise FoldlabError(
                 f"frame {self.t}: non-finite embedding value(s) at {np.flatnonzero(~np.isfinite(x))[:5]}"
             )

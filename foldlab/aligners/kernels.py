@@ -59,6 +59,7 @@ from numba import njit, prange
 
 __all__ = [
     "ASYMMETRIC",
+    "all_finite",
     "STEP_PATTERNS",
     "column_medians",
     "column_sums",
@@ -153,7 +154,8 @@ def local_cost_matrix(x, yt, out):
 # 1.5 M single-threaded, 3 M already on all threads, whose spinning wrecked a shared machine), so that
 # ``*_many``'s numba threads each run their own products and nothing else spawns threads.
 _BLAS_WORK = 1_000_000
-_BLAS_ROWS = 64  # at most this many query rows per tile (64 x 300 float64: 150 kB, stays in L2)
+_BLAS_ROWS = 64  # query rows per tile, or more while the tile stays within _BLAS_TILE_BYTES (kept in L2)
+_BLAS_TILE_BYTES = 160_000  # 64 x 300 float64, 128 x 300 float32
 # A cell is recomputed directly when |x - y|^2 < CANCEL (|x|^2 + |y|^2), where the subtraction would cancel
 # more than one bit (float64) or four bits (float32); elsewhere the GEMM form is within about 4 d eps of
 # the direct distance. It only chooses the path (see dtw_pair): near a good path |x - y| is small, so
@@ -167,9 +169,10 @@ _BLAS_MIN_DIM = 4
 
 
 @njit(cache=True, nogil=True)
-def blas_rows(m, d):
+def blas_rows(m, d, itemsize):
     """Query rows per BLAS tile against an ``m``-frame expert (a multiple of 4), 0 if not even 4 fit."""
-    return min(_BLAS_ROWS, _BLAS_WORK // max(1, m * d)) // 4 * 4
+    rows = max(_BLAS_ROWS, _BLAS_TILE_BYTES // max(1, m * itemsize))
+    return min(rows, _BLAS_WORK // max(1, m * d)) // 4 * 4
 
 
 @njit(cache=True, nogil=True)
@@ -187,15 +190,16 @@ def direct_cost(x, yt, j):
 @njit(cache=True, nogil=True)
 def _costs_from_dots(xs, xt, ysq, ythr, row):
     # row[j] <- sqrt(xs + ysq[j] - 2 row[j]) (a dot product in, a distance out) in one vectorised pass,
-    # all in the dtype of ``row``; returns how many cells cancel (d^2 < xt + ythr[j], the norms times
-    # CANCEL). An integer count vectorises where a floating-point minimum would not (no fast-math).
+    # all in the dtype of ``row``; returns whether any cell cancels (d^2 < xt + ythr[j], the norms times
+    # CANCEL). A boolean "or" vectorises where a floating-point minimum would not (no fast-math), and
+    # unlike an integer count needs no widening of the float32 comparisons (float32: 40 -> 25 us / 300^2).
     z = xs - xs
-    count = 0
+    cancels = False
     for j in range(row.shape[0]):
         v = (xs + ysq[j]) - (row[j] + row[j])
-        count += v < xt + ythr[j]
+        cancels |= v < xt + ythr[j]
         row[j] = np.sqrt(v if v > z else z)
-    return count
+    return cancels
 
 
 @njit(cache=True, nogil=True)
@@ -216,7 +220,7 @@ def blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, out):
     for r in range(k):
         row = tile[r]
         xt = xthr[r]
-        if _costs_from_dots(xsq[i0 + r], xt, ysq, ythr, row) > 0:
+        if _costs_from_dots(xsq[i0 + r], xt, ysq, ythr, row):
             for j in range(m):
                 c = row[j]
                 if c * c < xt + ythr[j]:
@@ -468,7 +472,7 @@ def _blas_cost_block(x, xsq, yb, ysq, tau, tile, cs):
     for r in range(nr):
         row = tile[r]
         xt = tau * xsq[r]
-        if _costs_from_dots(xsq[r], xt, ysq, ythr, row) > 0:
+        if _costs_from_dots(xsq[r], xt, ysq, ythr, row):
             for j in range(nc):
                 c = row[j]
                 if c * c < xt + ythr[j]:
@@ -614,7 +618,7 @@ def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
     n = x.shape[0]
     d = x.shape[1]
     m = stop - start
-    rows = min(blas_rows(m, d), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
+    rows = min(blas_rows(m, d, yt.itemsize), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
     prev = np.empty(m, dtype=np.float64)
     cur = np.empty(m, dtype=np.float64)
     dirs = np.empty((n, m), dtype=np.int8)
@@ -806,14 +810,51 @@ def progress_path_cost(x, yt, start, path_j):
     return acc
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _pair_min_in(src, ahead, dst, count):
+    for t in range(count):
+        u = src[t]
+        v = ahead[t]
+        dst[t] = u if u <= v else v
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _add_window_in(lc, lo, hi, out):
+    for j in range(lc.shape[0]):
+        u = lo[j]
+        v = hi[j]
+        out[j] = lc[j] + (u if u <= v else v)
+
+
 @njit(cache=True, nogil=True)
 def _progress_row(i, lc, D, s, w, open_begin, buf_a, buf_b):
+    """Row ``i`` of ``D`` (padded by ``s`` infinities each side) from row ``i - 1`` and the local costs
+    ``lc``: :func:`sparse_table`'s passes and the window's two runs, written out in one function (called
+    per row, sparse_table's returned views and calls cost as much as its passes)."""
     m = lc.shape[0]
     if i == 0:
         _progress_first_row(lc, D[0, s : s + m], open_begin)
+        return
+    src = D[i - 1]
+    out = D[i, s : s + m]
+    if w == 1:
+        _add_window_in(lc, src[s : s + m], src[s : s + m], out)
+        return
+    n = src.shape[0]
+    _pair_min_in(src, src[1:], buf_a, n - 1)
+    k = 2
+    in_b = False
+    while 2 * k <= w:
+        if in_b:
+            _pair_min_in(buf_b, buf_b[k:], buf_a, n - 2 * k + 1)
+        else:
+            _pair_min_in(buf_a, buf_a[k:], buf_b, n - 2 * k + 1)
+        in_b = not in_b
+        k *= 2
+    if in_b:
+        _add_window_in(lc, buf_b[:m], buf_b[w - k : w - k + m], out)
     else:
-        table, k = sparse_table(D[i - 1], w, buf_a, buf_b)
-        _progress_padded_row(lc, table, s, s, k, D[i, s : s + m])
+        _add_window_in(lc, buf_a[:m], buf_a[w - k : w - k + m], out)
 
 
 @njit(cache=True, nogil=True)
@@ -837,7 +878,7 @@ def progress_pair(x, yt, start, stop, s, open_begin, path_j):
     for i in range(n):
         D[i, :s] = np.inf
         D[i, s + m :] = np.inf
-    rows = min(blas_rows(m, d), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
+    rows = min(blas_rows(m, d, yt.itemsize), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
     if rows > 0:
         ye = yt if start == 0 and stop == yt.shape[1] else np.ascontiguousarray(yt[:, start:stop])
         xsq = squared_norms(x)
@@ -929,6 +970,17 @@ def transpose_into(src, dst, start):
         row = src[j]
         for k in range(row.shape[0]):
             dst[k, start + j] = row[k]
+
+
+@njit(cache=True, nogil=True)
+def all_finite(a):
+    """Whether every value of a 1-D float array is finite: one vectorised pass (``x - x`` is NaN for
+    NaN and inf), several times faster than ``np.isfinite(a).all()`` on a frame or a short sequence."""
+    ok = True
+    for j in range(a.shape[0]):
+        v = a[j]
+        ok &= v - v == 0
+    return ok
 
 
 @njit(cache=True, nogil=True)
