@@ -113,7 +113,7 @@ def _trials(sweep: Path) -> list[dict[str, Any]]:
     (name,) = optuna.get_all_study_names(storage)
     study = optuna.load_study(study_name=name, storage=storage)
     out = []
-    for t in study.get_trials(deep_copy=False, states=[optuna.trial.TrialState.COMPLETE]):
+    for t in study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE]):
         path = sweep / f"trial_{t.number}" / "evaluation_test" / "metrics.json"  # the sweep's evaluation
         if not path.is_file():
             continue
