@@ -5,7 +5,7 @@ Run from the repository root (the peers are the ``bench`` extra)::
 
     .venv/bin/python benchmarks/bench_align.py                       # about two minutes
     .venv/bin/python benchmarks/bench_align.py --quick               # fewer rounds and sizes
-    .venv/bin/python benchmarks/bench_align.py --baseline 5aa0a56    # + that revision's kernels, same rounds
+    .venv/bin/python benchmarks/bench_align.py --baseline 0e890f7    # + that revision's kernels, same rounds
 
 Everything runs in one process; the measurements of a table run interleaved, round after round, so that a
 busy moment of a shared machine hits all of them, and the tables give medians over the rounds (the min too
@@ -269,6 +269,7 @@ def bench_progress(
     import numba
 
     from foldlab.aligners import ProgressDTW
+    from foldlab.aligners.base import PairBatch
 
     query = rng.normal(size=(300, 32))
     aligner = ProgressDTW(max_step=10)
@@ -286,7 +287,7 @@ def bench_progress(
     from foldlab.aligners import kernels as K
 
     yt, eoff = online._yt, online._eoff
-    total, x32 = yt.shape[1], query.astype(np.float32)
+    x32 = query.astype(np.float32)
     kframe = [0]
     kstate, klc, ka, kb = (np.array(a) for a in (online._state, online._lc, online._buf_a, online._buf_b))
     kidx, kcost = np.empty(37, dtype=np.int64), np.empty(37)
@@ -300,20 +301,27 @@ def bench_progress(
 
     fns: dict[str, tuple[Callable[[], object], int]] = {"step": (step, 100), "kernel": (kernel_step, 100)}
     if base is not None:
-        state, lc = np.empty(total), np.empty(total, dtype=np.float32)
-        wmin, ba, bb = np.empty(300), np.empty(320), np.empty(320)
+        bstate, blc, ba, bb = (np.array(a) for a in (online._state, online._lc, online._buf_a, online._buf_b))
         oi, oc = np.empty(37, dtype=np.int64), np.empty(37)
         bframe = [0]
 
-        def base_step() -> None:  # the baseline kernel alone (no Python checks): a lower bound of its step
+        def base_step() -> None:  # the baseline kernel alone (no Python checks), as kernel_step
             t = bframe[0] % 300
-            base.progress_online_step(x32[t], yt, eoff, 10, state, t == 0, False, lc, wmin, ba, bb, oi, oc)
+            base.progress_online_step(
+                x32[t], yt, eoff, online._poff, 10, bstate, t == 0, False, blc, ba, bb, oi, oc
+            )
             bframe[0] += 1
 
         fns["base"] = (base_step, 100)
-        xs, qoff = query.astype(np.float32), np.array([0, 300], dtype=np.int64)
+        b = PairBatch.every_pair([query], experts, np.float32)
+        joff = np.arange(38, dtype=np.int64) * 300
         bcosts, bpath = np.empty(37), np.empty(37 * 300, dtype=np.int64)
-        fns["base_many1"] = (lambda: base.progress_many(xs, qoff, yt, eoff, 10, False, bcosts, bpath), 2)
+        fns["base_many1"] = (
+            lambda: base.progress_many(
+                b.xs, b.qoff, b.yt, b.eoff, b.pq, b.pe, 10, False, bcosts, bpath, joff
+            ),
+            2,
+        )
     dtai = peers().get(DTAI)
     if dtai is not None:
         fns["dtai"] = (lambda: [dtai(query, e) for e in experts], 1)
@@ -483,7 +491,7 @@ def main() -> None:
     parser.add_argument(
         "--baseline",
         metavar="REV",
-        help="also time the kernels.py of git revision REV (signatures as of 5aa0a56) in the same rounds",
+        help="also time the kernels.py of git revision REV (signatures as of 0e890f7) in the same rounds",
     )
     args = parser.parse_args()
     rounds = 7 if args.quick else 21

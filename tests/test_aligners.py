@@ -201,6 +201,26 @@ def test_dtw_align_many_equals_align(rng, pattern):
         assert_align_many_equals_align(aligner, queries, experts)
 
 
+@pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
+@pytest.mark.parametrize("open_end", [False, True])
+def test_dtw_anti_diagonal_blocks_equal_the_row_by_row_recursion(rng, pattern, open_end):
+    # Without a window, symmetric patterns sweep blocks of up to 128 x 512 cells by anti-diagonals; a
+    # window wide enough to constrain nothing takes the row-by-row kernel. Sizes that cut the matrix
+    # into several blocks each way, and the edge cases of one row or one column. Direct distances
+    # (d < 4): the same local costs on both sides, so the same bits.
+    for n, m in ((300, 1100), (129, 513), (1, 700), (700, 1), (2, 2), (140, 9)):
+        x, y = rng.normal(size=(n, 3)), rng.normal(size=(m, 3))
+        wave = DTW(step_pattern=pattern, open_end=open_end).align(x, y)
+        rows = DTW(step_pattern=pattern, open_end=open_end, window=max(n, m)).align(x, y)
+        assert wave.cost == rows.cost
+        np.testing.assert_array_equal(wave.path, rows.path)
+    x, y = rng.normal(size=(260, 16)), rng.normal(size=(600, 16))  # BLAS local costs, several blocks
+    wave = DTW(step_pattern=pattern, open_end=open_end).align(x, y)
+    rows = DTW(step_pattern=pattern, open_end=open_end, window=600).align(x, y)
+    assert wave.cost == pytest.approx(rows.cost, rel=1e-12)
+    assert wave.end == rows.end
+
+
 def test_dtw_of_identical_sequences_is_zero_on_the_diagonal(rng):
     x = rng.normal(size=(20, 5))
     a = DTW().align(x, x)

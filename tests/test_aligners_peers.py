@@ -83,6 +83,20 @@ def test_sakoe_chiba_window_equals_dtw_python(pattern):
         checked += 1
 
 
+@pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
+def test_long_sequences_equal_dtw_python(pattern):
+    # Several blocks of the anti-diagonal sweep each way (up to 128 query x 512 expert frames per block),
+    # with direct (d = 3) and BLAS (d = 12) local costs.
+    rng = np.random.default_rng(11)
+    for n, m, d in ((300, 1100, 3), (257, 530, 12)):
+        x, y = rng.normal(size=(n, d)), rng.normal(size=(m, d))
+        got = DTW(step_pattern=pattern).align(x, y)
+        ref = dtw_python.dtw(x, y, dist_method="euclidean", step_pattern=pattern)
+        assert got.cost == pytest.approx(ref.distance, rel=1e-9, abs=0)
+        np.testing.assert_array_equal(got.path[:, 0], ref.index1)
+        np.testing.assert_array_equal(got.path[:, 1], ref.index2)
+
+
 def test_batch_equals_dtw_python():
     rng = np.random.default_rng(3)
     queries = [rng.normal(size=(n, 4)) for n in (15, 33)]
