@@ -18,6 +18,7 @@ knows where the demo will end.
 from __future__ import annotations
 
 import abc
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -345,16 +346,19 @@ def pack_sequences(seqs: Sequence[np.ndarray], dtype: np.dtype | type) -> tuple[
     Returns ``yt`` (d, sum M) C-contiguous in ``dtype`` and ``offsets`` (E + 1,) int64: expert ``e`` is
     ``yt[:, offsets[e]:offsets[e + 1]]``.
     """
-    offsets = np.zeros(len(seqs) + 1, dtype=np.int64)
-    offsets[1:] = np.cumsum([len(s) for s in seqs])
-    yt = np.empty((seqs[0].shape[1], int(offsets[-1])), dtype=dtype)  # always a copy: online aligners keep it
-    for s, a in zip(seqs, offsets[:-1], strict=False):
-        transpose_into(s, yt, int(a))
-    return yt, offsets
+    starts = _offsets(seqs)
+    yt = np.empty((seqs[0].shape[1], starts[-1]), dtype=dtype)  # always a copy: online aligners keep it
+    for s, a in zip(seqs, starts, strict=False):
+        transpose_into(s, yt, a)
+    return yt, np.array(starts, dtype=np.int64)
 
 
 def pack_queries(seqs: Sequence[np.ndarray], dtype: np.dtype | type) -> tuple[np.ndarray, np.ndarray]:
     """Concatenate (N_q, d) queries along frames: ``(xs (sum N, d), offsets (Q + 1,))``."""
-    offsets = np.zeros(len(seqs) + 1, dtype=np.int64)
-    offsets[1:] = np.cumsum([len(s) for s in seqs])
-    return np.ascontiguousarray(np.concatenate(seqs, axis=0), dtype=dtype), offsets
+    xs = seqs[0] if len(seqs) == 1 else np.concatenate(seqs, axis=0)
+    return np.ascontiguousarray(xs, dtype=dtype), np.array(_offsets(seqs), dtype=np.int64)
+
+
+def _offsets(seqs: Sequence[np.ndarray]) -> list[int]:
+    # [0, len(seqs[0]), ...] in plain Python: np.cumsum of a short list costs 5 us, as much as a transpose.
+    return [0, *itertools.accumulate(len(s) for s in seqs)]
