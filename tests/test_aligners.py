@@ -204,7 +204,7 @@ def test_dtw_align_many_equals_align(rng, pattern):
 @pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
 @pytest.mark.parametrize("open_end", [False, True])
 def test_dtw_anti_diagonal_blocks_equal_the_row_by_row_recursion(rng, pattern, open_end):
-    # Without a window, symmetric patterns sweep blocks of up to 128 x 512 cells by anti-diagonals; a
+    # Without a window, symmetric patterns sweep blocks of up to 104 x 300 cells by anti-diagonals; a
     # window wide enough to constrain nothing takes the row-by-row kernel. Sizes that cut the matrix
     # into several blocks each way, and the edge cases of one row or one column. Direct distances
     # (d < 4): the same local costs on both sides, so the same bits.
@@ -350,3 +350,19 @@ def test_blas_local_costs_equal_direct_ones_where_it_matters(rng):
     np.testing.assert_allclose(got, direct, rtol=1e-13, atol=0)
     near = direct < 1e-6
     assert near.sum() == 19 and np.array_equal(got[near], direct[near])  # bit for bit where tiny
+    # The same against the expert in column blocks (what long experts get), 7 + 7 + 7 + 5 frames
+    blocks = K.pack_column_blocks(yt, 13, 39, 7)
+    part = np.empty((37, 26))
+    xsq, ysq = K.squared_norms(x), K.squared_norms_t(np.ascontiguousarray(yt[:, 13:39]))
+    K.blas_cost_rows_blocked(x, xsq, blocks, 7, ysq, 0, 37, K.CANCEL64, np.empty(37 * 7), part)
+    np.testing.assert_allclose(part, direct[:, 13:39], rtol=1e-13, atol=0)
+    near = direct[:, 13:39] < 1e-6
+    assert near.sum() == 6 and np.array_equal(part[near], direct[:, 13:39][near])
+
+
+def test_blas_tiling_bounds_each_product():
+    for n, m, d in ((300, 300, 32), (3000, 3000, 32), (5, 100_000, 8), (300, 300, 2000), (1, 1, 4)):
+        rows, cols = K.blas_tiling(n, m, d, 8)
+        assert rows % 4 == 0 and 4 <= rows <= max(4, n + 3) and 1 <= cols <= m
+        assert rows * cols * d <= K._BLAS_WORK or cols == 1
+    assert K.blas_tiling(300, 300, 3, 8)[0] == 0  # direct distances below d = 4

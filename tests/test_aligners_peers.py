@@ -85,7 +85,7 @@ def test_sakoe_chiba_window_equals_dtw_python(pattern):
 
 @pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
 def test_long_sequences_equal_dtw_python(pattern):
-    # Several blocks of the anti-diagonal sweep each way (up to 128 query x 512 expert frames per block),
+    # Several blocks of the anti-diagonal sweep each way (up to 104 query x 300 expert frames per block),
     # with direct (d = 3) and BLAS (d = 12) local costs.
     rng = np.random.default_rng(11)
     for n, m, d in ((300, 1100, 3), (257, 530, 12)):

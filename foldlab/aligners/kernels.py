@@ -68,7 +68,9 @@ __all__ = [
     "dtw_many",
     "dtw_online_step",
     "blas_cost_rows",
-    "blas_rows",
+    "blas_tiling",
+    "blas_cost_rows_blocked",
+    "pack_column_blocks",
     "direct_cost",
     "dtw_pair",
     "dtw_path_cost",
@@ -169,13 +171,6 @@ _BLAS_MIN_DIM = 4
 
 
 @njit(cache=True, nogil=True)
-def blas_rows(m, d, itemsize):
-    """Query rows per BLAS tile against an ``m``-frame expert (a multiple of 4), 0 if not even 4 fit."""
-    rows = max(_BLAS_ROWS, _BLAS_TILE_BYTES // max(1, m * itemsize))
-    return min(rows, _BLAS_WORK // max(1, m * d)) // 4 * 4
-
-
-@njit(cache=True, nogil=True)
 def direct_cost(x, yt, j):
     """``||x - yt[:, j]||`` with the very operations of :func:`local_cost_row` (coordinates in order, in
     the dtype of ``yt``), so the same bits."""
@@ -203,28 +198,110 @@ def _costs_from_dots(xs, xt, ysq, ythr, row):
 
 
 @njit(cache=True, nogil=True)
+def _dots_to_costs(x, xsq, yb, ysq, tau, tile):
+    # tile (k, nc): the dot products of the rows x (k, d) with yb (d, nc) in, their distances out (from the
+    # squared norms xsq (k,), ysq (nc,); the cells where that cancels computed directly).
+    # The thresholds are stored in the tile's dtype: a float64 one would widen the float32 loop.
+    nc = yb.shape[1]
+    ythr = np.empty_like(ysq)
+    for j in range(nc):
+        ythr[j] = tau * ysq[j]
+    xthr = np.empty_like(xsq)
+    for r in range(x.shape[0]):
+        xthr[r] = tau * xsq[r]
+    for r in range(x.shape[0]):
+        row = tile[r]
+        xt = xthr[r]
+        if _costs_from_dots(xsq[r], xt, ysq, ythr, row):
+            for j in range(nc):
+                c = row[j]
+                if c * c < xt + ythr[j]:
+                    row[j] = direct_cost(x[r], yb, j)
+
+
+@njit(cache=True, nogil=True)
 def blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, out):
     """``out[r, j] = ||x[i0 + r] - ye[:, j]||`` for ``i0 + r < i1``: one BLAS product, then the distances
     from the squared norms ``xsq`` (N,) and ``ysq`` (M,); cells where that cancels (``tau``, see
     ``CANCEL64``) are computed directly. ``ye``: (d, M) C-contiguous; ``out``: (>= i1 - i0, M)."""
-    k = i1 - i0
-    tile = out[:k]
+    tile = out[: i1 - i0]
     np.dot(x[i0:i1], ye, tile)
-    m = ye.shape[1]
-    ythr = np.empty_like(ysq)
-    for j in range(m):
-        ythr[j] = tau * ysq[j]
-    xthr = np.empty_like(xsq[i0:i1])
-    for r in range(k):
-        xthr[r] = tau * xsq[i0 + r]
-    for r in range(k):
-        row = tile[r]
-        xt = xthr[r]
-        if _costs_from_dots(xsq[i0 + r], xt, ysq, ythr, row):
-            for j in range(m):
-                c = row[j]
-                if c * c < xt + ythr[j]:
-                    row[j] = direct_cost(x[i0 + r], ye, j)
+    _dots_to_costs(x[i0:i1], xsq[i0:i1], ye, ysq, tau, tile)
+
+
+@njit(cache=True, nogil=True)
+def blas_tiling(n, m, d, itemsize):
+    """``(rows, cols)`` of the BLAS tiles of an (n, m) local-cost matrix of ``d``-dim frames: ``rows`` a
+    multiple of 4 (0: no BLAS, ``d`` too small), ``cols == m`` unless a long expert needs column blocks
+    to keep each product within ``_BLAS_WORK`` at ``_BLAS_ROWS`` rows (an 8-row product against 3000
+    frames spent as long packing the expert as multiplying)."""
+    if d < _BLAS_MIN_DIM:
+        return 0, m
+    top = (n + 3) // 4 * 4
+    fit = _BLAS_WORK // (m * d)
+    if fit >= _BLAS_ROWS:
+        rows = min(max(_BLAS_ROWS, _BLAS_TILE_BYTES // (m * itemsize)), fit, top) // 4 * 4
+        return max(4, rows), m
+    rows = min(_BLAS_ROWS, top)
+    return rows, max(1, min(m, _BLAS_WORK // (rows * d)))
+
+
+@njit(cache=True, nogil=True)
+def pack_column_blocks(yt, start, stop, cols):
+    """``yt[:, start:stop]`` (d, M) as blocks of ``cols`` frames, each (d, width) C-contiguous, one after
+    the other in a flat array: block ``b`` is ``out[d * b * cols : d * (b * cols + width)]``."""
+    d = yt.shape[0]
+    m = stop - start
+    out = np.empty(d * m, dtype=yt.dtype)
+    for c0 in range(0, m, cols):
+        c1 = min(m, c0 + cols)
+        dst = out[d * c0 : d * c1].reshape((d, c1 - c0))
+        for f in range(d):
+            src = yt[f, start + c0 : start + c1]
+            row = dst[f]
+            for j in range(c1 - c0):
+                row[j] = src[j]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def blas_cost_rows_blocked(x, xsq, yblocks, cols, ysq, i0, i1, tau, scratch, out):
+    """:func:`blas_cost_rows` against an expert packed in column blocks (:func:`pack_column_blocks`), one
+    BLAS product per block into ``scratch`` (>= (i1 - i0) * cols), copied into ``out``."""
+    k = i1 - i0
+    d = x.shape[1]
+    m = ysq.shape[0]
+    for c0 in range(0, m, cols):
+        c1 = min(m, c0 + cols)
+        nc = c1 - c0
+        yb = yblocks[d * c0 : d * c1].reshape((d, nc))
+        tile = scratch[: k * nc].reshape((k, nc))
+        np.dot(x[i0:i1], yb, tile)
+        _dots_to_costs(x[i0:i1], xsq[i0:i1], yb, ysq[c0:c1], tau, tile)
+        for r in range(k):
+            src = tile[r]
+            dst = out[r, c0:c1]
+            for j in range(nc):
+                dst[j] = src[j]
+
+
+@njit(cache=True, nogil=True)
+def _local_cost_tiles(x, yt, start, stop, rows, cols):
+    # What the row-by-row kernels need to take BLAS tiles of rows x cols: the expert (whole, or in
+    # column blocks), the squared norms, the threshold and the scratch.
+    ye = yt if start == 0 and stop == yt.shape[1] else np.ascontiguousarray(yt[:, start:stop])
+    yblocks = pack_column_blocks(yt, start, stop, cols) if cols < stop - start else ye.reshape(-1)
+    tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
+    scratch = np.empty(rows * cols if cols < stop - start else 0, dtype=yt.dtype)
+    return ye, yblocks, squared_norms(x), squared_norms_t(ye), tau, scratch
+
+
+@njit(cache=True, nogil=True)
+def _tile_costs(x, xsq, ye, yblocks, cols, ysq, i0, i1, tau, scratch, out):
+    if cols < ye.shape[1]:
+        blas_cost_rows_blocked(x, xsq, yblocks, cols, ysq, i0, i1, tau, scratch, out)
+    else:
+        blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, out)
 
 
 @njit(cache=True, nogil=True)
@@ -379,9 +456,20 @@ def _dtw_backtrack(dirs, i, j, path):
 # Symmetric patterns without a window (the default) are swept by anti-diagonals, block by block. Along an
 # anti-diagonal no cell depends on another, so one vectorised loop computes all of them; row by row, every
 # cell waited for its left neighbour (an add and a compare: the row was one long dependency chain).
-_WAVE_COLS = 512  # expert frames per block: the block's skewed costs stay in L2
-_WAVE_ROWS = 128  # at most this many query rows per block
+# Blocks of 104 x 300 cells: the skewed costs (250 kB float64) and the BLAS tile stay in L2, and at d = 32
+# one BLAS product per block. Measured on 300^2, 1000^2 and 3000^2 against 60-300 rows x 256-512 columns:
+# the best or within 3% everywhere (512 columns: 1.3x slower at 3000^2).
+_WAVE_COLS = 300
+_WAVE_ROWS = 104
 _DIAG_F, _HORIZ_F, _VERT_F = float(DIAG), float(HORIZ), float(VERT)
+
+
+@njit(cache=True, nogil=True)
+def lane_stride(nr):
+    """The distance between anti-diagonals in a block's skewed arrays: ``nr`` rounded up to an odd number
+    (a power-of-two stride, 128 rows = 1 kB, sent every write of the skew to the same few cache sets:
+    1.5x slower)."""
+    return nr | 1
 
 
 @njit(cache=True, nogil=True, inline="never")
@@ -408,7 +496,8 @@ def _wave_diagonal(c, dg, upl, cur, ds, w):
 def dtw_wave_block(cs, nr, nc, above, corner, left, last, right, ds, lanes, w, origin):
     """One block of ``nr`` x ``nc`` cells of symmetric1/2 DTW (no window), anti-diagonal by anti-diagonal.
 
-    ``cs``: the block's local costs, skewed: cell (r, j) at ``cs[(r + j) * nr + r]``, so that each
+    ``cs``: the block's local costs, skewed: cell (r, j) at ``cs[(r + j) * L + r]`` (``L =
+    lane_stride(nr)``), so that each
     anti-diagonal is contiguous; ``ds`` receives the directions in the same layout. ``above`` (nc,) and
     ``corner``: the accumulated costs of the row above the block and of the cell above-left of it;
     ``left`` (nr,): of the column left of it (``+inf`` outside the matrix). ``last`` (nc,) and ``right``
@@ -417,6 +506,7 @@ def dtw_wave_block(cs, nr, nc, above, corner, left, last, right, ds, lanes, w, o
     block holds cell (0, 0), which is the local cost itself.
     """
     inf = np.inf
+    ls = lane_stride(nr)
     for p in range(3):
         for q in range(nr + 2):
             lanes[p, q] = inf
@@ -429,7 +519,7 @@ def dtw_wave_block(cs, nr, nc, above, corner, left, last, right, ds, lanes, w, o
         p2 = (k + 1) % 3
         lo = max(0, k - nc + 1)
         hi = min(nr - 1, k)
-        base = k * nr
+        base = k * ls
         _wave_diagonal(
             cs[base + lo : base + hi + 1],
             lanes[p2, lo : hi + 1],
@@ -452,8 +542,9 @@ def dtw_wave_block(cs, nr, nc, above, corner, left, last, right, ds, lanes, w, o
 
 @njit(cache=True, nogil=True)
 def _skew_row(row, cs, r, nr):
-    # cs[(r + j) * nr + r] = row[j]: one row of a block into the anti-diagonal layout.
-    out = cs[r * (nr + 1) :: nr]
+    # cs[(r + j) * L + r] = row[j]: one row of a block into the anti-diagonal layout.
+    ls = lane_stride(nr)
+    out = cs[r * (ls + 1) :: ls]
     for j in range(row.shape[0]):
         out[j] = row[j]
 
@@ -465,19 +556,13 @@ def _blas_cost_block(x, xsq, yb, ysq, tau, tile, cs):
     norms (the cells where that cancels computed directly, as :func:`blas_cost_rows`)."""
     nr = x.shape[0]
     nc = yb.shape[1]
-    np.dot(x, yb, tile)
-    ythr = np.empty_like(ysq)
-    for j in range(nc):
-        ythr[j] = tau * ysq[j]
+    step = max(4, _BLAS_WORK // (nc * x.shape[1]))  # rows per product
+    for r0 in range(0, nr, step):
+        r1 = min(nr, r0 + step)
+        np.dot(x[r0:r1], yb, tile[r0:r1])
+    _dots_to_costs(x, xsq, yb, ysq, tau, tile)
     for r in range(nr):
-        row = tile[r]
-        xt = tau * xsq[r]
-        if _costs_from_dots(xsq[r], xt, ysq, ythr, row):
-            for j in range(nc):
-                c = row[j]
-                if c * c < xt + ythr[j]:
-                    row[j] = direct_cost(x[r], yb, j)
-        _skew_row(row, cs, r, nr)
+        _skew_row(tile[r], cs, r, nr)
 
 
 @njit(cache=True, nogil=True)
@@ -492,7 +577,7 @@ def _wave_backtrack(ds, rb, cb, n, i, j, path):
         bc = j // cb
         nr = min(rb, n - br * rb)
         r = i - br * rb
-        code = ds[br, bc, (r + j - bc * cb) * nr + r]
+        code = ds[br, bc, (r + j - bc * cb) * lane_stride(nr) + r]
         if code == DIAG:
             i -= 1
             j -= 1
@@ -509,26 +594,31 @@ def _wave_backtrack(ds, rb, cb, n, i, j, path):
 
 
 @njit(cache=True, nogil=True)
+def wave_tiling(n, m, d):
+    """``(rows, cols, blas)``: the blocks of :func:`dtw_wave_block` for an (n, m) matrix of ``d``-dim
+    frames, and whether their local costs come from BLAS (``d >= 4``)."""
+    return min(n, _WAVE_ROWS), min(m, _WAVE_COLS), d >= _BLAS_MIN_DIM
+
+
+@njit(cache=True, nogil=True)
 def _dtw_wave_pair(x, yt, start, stop, pattern, open_end, path):
     """Symmetric1/2 DTW without a window (``dtw_pair``'s default case), block by block: the local costs
-    of a block (one BLAS product, or direct where ``d`` is small), then its anti-diagonal sweep."""
+    of a block (BLAS products, or direct where ``d`` is small), then its anti-diagonal sweep."""
+    rb, cb, blas = wave_tiling(x.shape[0], stop - start, x.shape[1])
+    return dtw_wave_pair(x, yt, start, stop, pattern, open_end, path, rb, cb, blas)
+
+
+@njit(cache=True, nogil=True)
+def dtw_wave_pair(x, yt, start, stop, pattern, open_end, path, rb, cb, blas):
+    """:func:`_dtw_wave_pair` with the blocks (``rb`` x ``cb`` cells) and the local costs' source given."""
     n = x.shape[0]
     d = x.shape[1]
     m = stop - start
     w = 2.0 if pattern == SYMMETRIC2 else 1.0
-    cb = min(m, _WAVE_COLS)
-    rb = min(n, _WAVE_ROWS)
-    blas = d >= _BLAS_MIN_DIM
-    if blas:
-        rows = _BLAS_WORK // (cb * d) // 4 * 4
-        if rows < 8:
-            blas = False
-        else:
-            rb = min(rb, rows)
     nbr = (n + rb - 1) // rb
     nbc = (m + cb - 1) // cb
-    ds = np.empty((nbr, nbc, (rb + cb - 1) * rb), dtype=np.int8)
-    cs = np.empty((rb + cb - 1) * rb, dtype=yt.dtype)
+    ds = np.empty((nbr, nbc, (rb + cb - 1) * lane_stride(rb)), dtype=np.int8)
+    cs = np.empty((rb + cb - 1) * lane_stride(rb), dtype=yt.dtype)
     tile = np.empty(rb * cb, dtype=yt.dtype)
     lanes = np.empty((3, rb + 2), dtype=np.float64)
     above = np.full(m, np.inf)
@@ -538,16 +628,7 @@ def _dtw_wave_pair(x, yt, start, stop, pattern, open_end, path):
     if blas:
         xsq = squared_norms(x)
         tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
-        yblocks = np.empty(d * m, dtype=yt.dtype)  # block bc: (d, nc) C-contiguous at d * c0
-        for bc in range(nbc):
-            c0 = bc * cb
-            c1 = min(m, c0 + cb)
-            dst = yblocks[d * c0 : d * c1].reshape((d, c1 - c0))
-            for f in range(d):
-                src = yt[f, start + c0 : start + c1]
-                out = dst[f]
-                for j in range(c1 - c0):
-                    out[j] = src[j]
+        yblocks = pack_column_blocks(yt, start, stop, cb)
         ysq = squared_norms_t(yt[:, start:stop])
     for br in range(nbr):
         i0 = br * rb
@@ -618,19 +699,16 @@ def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
     n = x.shape[0]
     d = x.shape[1]
     m = stop - start
-    rows = min(blas_rows(m, d, yt.itemsize), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
+    rows, cols = blas_tiling(n, m, d, yt.itemsize)
     prev = np.empty(m, dtype=np.float64)
     cur = np.empty(m, dtype=np.float64)
     dirs = np.empty((n, m), dtype=np.int8)
     if rows > 0:
-        ye = yt if start == 0 and stop == yt.shape[1] else np.ascontiguousarray(yt[:, start:stop])
-        xsq = squared_norms(x)
-        ysq = squared_norms_t(ye)
-        tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
+        ye, yblocks, xsq, ysq, tau, scratch = _local_cost_tiles(x, yt, start, stop, rows, cols)
         lc = np.empty((rows, m), dtype=yt.dtype)
         for i0 in range(0, n, rows):
             i1 = min(n, i0 + rows)
-            blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, lc)
+            _tile_costs(x, xsq, ye, yblocks, cols, ysq, i0, i1, tau, scratch, lc)
             for i in range(i0, i1):
                 dtw_row(i, lc[i - i0], prev, cur, dirs[i], pattern, window)
                 prev, cur = cur, prev
@@ -878,16 +956,13 @@ def progress_pair(x, yt, start, stop, s, open_begin, path_j):
     for i in range(n):
         D[i, :s] = np.inf
         D[i, s + m :] = np.inf
-    rows = min(blas_rows(m, d, yt.itemsize), (n + 3) // 4 * 4) if d >= _BLAS_MIN_DIM else 0
+    rows, cols = blas_tiling(n, m, d, yt.itemsize)
     if rows > 0:
-        ye = yt if start == 0 and stop == yt.shape[1] else np.ascontiguousarray(yt[:, start:stop])
-        xsq = squared_norms(x)
-        ysq = squared_norms_t(ye)
-        tau = CANCEL32 if yt.itemsize == 4 else CANCEL64
+        ye, yblocks, xsq, ysq, tau, scratch = _local_cost_tiles(x, yt, start, stop, rows, cols)
         lc = np.empty((rows, m), dtype=yt.dtype)
         for i0 in range(0, n, rows):
             i1 = min(n, i0 + rows)
-            blas_cost_rows(x, xsq, ye, ysq, i0, i1, tau, lc)
+            _tile_costs(x, xsq, ye, yblocks, cols, ysq, i0, i1, tau, scratch, lc)
             for i in range(i0, i1):
                 _progress_row(i, lc[i - i0], D, s, w, open_begin, buf_a, buf_b)
     else:
