@@ -5,23 +5,33 @@ the last few seconds look like a stretch of some normal demo; off track (a fake 
 empty table, another method, a missed fold) no normal demo went that way. The score reads a frame's
 *history*: the embeddings of frames t, t-3, ..., t-24 (``lags``; frame 0 stands in before the start),
 stacked into one vector, and its mean distance to the ``neighbours`` nearest such vectors of the normal
-demos (the experts and, through :func:`session_alarm`, the dataset's train demos):
+demos, the *bank* (the experts and, through :func:`session_alarm`, the dataset's train demos):
 
     score(t) = mean over the last ``window`` frames of  knn_distance(history(t), bank)  /  reference
 
 ``reference`` is the median of the same distance measured on the bank itself, each demo against the others
 (leave-one-out): 1 means "as far from the normal demos as they are from each other". Everything is causal (a
 monitor raises the alarm at the frame it happens) and label-free: no progress.csv, phase or anything only a
-generator knows. The threshold is set on demos the user calls normal (the val split; with
-``include_bank``, the bank's leave-one-out scores too) for the false-alarm rate the user asks
-(:meth:`OffTrackAlarm.calibrate`).
+generator knows feeds it. The threshold is set on demos the user calls normal (the val split, never in the
+bank) for the false-alarm rate the user asks (:meth:`OffTrackAlarm.calibrate`).
 
-Why this score (README "Is the execution on track?"): a single frame looks normal in most off-track
-cases (a fake fold passes through the poses of a fold; an air fold's frames are a fold's frames), a
-history of 2.4 s does not. On the quickstart checkpoint it beat the previous score (the distance to the
-nearest matched expert frame, ``method="matched"``, kept for comparison), the experts' disagreement, the
-alignment cost, a progress drop, a discounted-DTW match to the normal demos and val-normalised combinations
-of these, in distribution and on the shifted set.
+Why this score (README "Is the execution on track?", the numbers there): one frame looks normal in most
+off-track cases (a fake fold passes through a fold's poses, an air fold's frames are a fold's frames), a
+history of 2.4 s (10 fps) does not. On 4 checkpoints x (in distribution, shifted) it beat the first alarm's
+score (the distance to the nearest matched expert frame over the experts' leave-one-out scale,
+``method="matched"``, kept for comparison) on all 8 rows (mean ROC AUC 0.81 vs 0.65). Ranked on 4 or all 8
+rows, it matched or beat the experts' disagreement, the alignment cost, a progress drop, the experts alone
+as the bank, per-camera distances, a discounted-DTW match to the bank, histories shorter (1.5 s) or longer
+(3 s), 1 or 10 neighbours, and val-normalised mean/max combinations of these (none gained more than 0.01 on
+the mean). Appending the time since the start gained 0.02 on the mean but lost on 2 of 4 shifted rows and
+assumes the stream starts with the task; it is not used.
+
+The false-alarm rate: the threshold is the val frames' quantile, unbiased when val and test demos are
+alike, but false alarms cluster in a few demos (at a 5% threshold half the normal demos raise none, one
+raises 24-43%): with 4 nominal test demos the measured rate ranges over about 0-17% (5-95%, in
+distribution, resampling which normal demos calibrate and which test) whatever the score. The bank's
+leave-one-out scores as more calibration data were biased (3-10% in distribution, 0% with the shifted set's
+8-demo bank).
 """
 
 from __future__ import annotations
@@ -101,7 +111,7 @@ class OffTrackAlarm:
             self._parts = [self._histories(self._features(d)) for d in bank]
             self._bank = np.concatenate(self._parts)
             self._bank_sq = np.einsum("ij,ij->i", self._bank, self._bank)
-        #: the bank's leave-one-out raw scores (``history``, two or more bank demos), for calibration
+        #: the bank's leave-one-out raw scores (``history``, two or more bank demos): the reference's source
         self.bank_raw: list[np.ndarray] = []
         self.reference = float(reference) if reference is not None else self._reference()
 
@@ -189,19 +199,14 @@ class OffTrackAlarm:
             )
         return np.asarray(scores) > self.threshold
 
-    def calibrate(
-        self, normal: Sequence[np.ndarray], rate: float = 0.05, *, include_bank: bool = False
-    ) -> float:
-        """Set the threshold so that a fraction ``rate`` of the frames of ``normal`` demos raise the alarm
-        (with ``include_bank``, of those frames and the bank's leave-one-out scores together)."""
+    def calibrate(self, normal: Sequence[np.ndarray], rate: float = 0.05) -> float:
+        """Set the threshold so that a fraction ``rate`` of the frames of ``normal`` demos raise the alarm."""
         if not 0.0 < float(rate) < 1.0:
             raise FoldlabError(f"false-alarm rate: {rate!r}; expected a fraction between 0 and 1, e.g. 0.05")
         if not normal:
             raise FoldlabError("alarm calibration needs at least one normal demo (the val split is empty)")
-        parts = [self.scores(d) for d in normal]
-        if include_bank:
-            parts += [self._smooth(r / self.reference) for r in self.bank_raw]
-        self.threshold = float(np.quantile(np.concatenate(parts), 1.0 - float(rate)))
+        s = np.concatenate([self.scores(d) for d in normal])
+        self.threshold = float(np.quantile(s, 1.0 - float(rate)))
         self.rate = float(rate)
         return self.threshold
 
@@ -331,7 +336,6 @@ def session_alarm(
     window: int = 1,
     split: str = "val",
     bank_split: str | None = "train",
-    include_bank: bool = False,
     method: str = "history",
 ) -> OffTrackAlarm | None:
     """An alarm over ``session``'s experts and its dataset's ``bank_split`` demos (the normal demos besides
@@ -352,7 +356,7 @@ def session_alarm(
     alarm = OffTrackAlarm(
         session.estimator, normal=[session_embeddings(session, d) for d in bank], method=method, window=window
     )
-    alarm.calibrate([session_embeddings(session, d) for d in normal], rate, include_bank=include_bank)
+    alarm.calibrate([session_embeddings(session, d) for d in normal], rate)
     return alarm
 
 

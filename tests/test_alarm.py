@@ -104,13 +104,6 @@ def test_calibration_gives_the_rate_asked_on_the_calibration_demos(
         a.calibrate(normal, rate)
         observed = np.mean(np.concatenate([a.off_track(a.scores(d)) for d in normal]))
         assert abs(observed - rate) < 0.01
-    # with the bank's leave-one-out scores pooled in, the rate holds on the pool
-    for rate in (0.05, 0.2):
-        alarm_pool = OffTrackAlarm(alarm.estimator, normal=bank)
-        alarm_pool.calibrate(normal, rate, include_bank=True)
-        pool = np.concatenate([alarm_pool.scores(d) for d in normal] + [r / alarm_pool.reference
-                                                                          for r in alarm_pool.bank_raw])
-        assert abs(np.mean(alarm_pool.off_track(pool)) - rate) < 0.01
 
 
 @pytest.mark.parametrize("method", ["history", "matched"])
