@@ -221,9 +221,15 @@ def bench_canonical(rng: np.random.Generator, rounds: int, floors: Floors, base:
         "foldlab dtw (float64, the default; cost + path)": (lambda: ours64.align(x, y), 5),
         "foldlab dtw (float32 local costs, cost + path)": (lambda: ours32.align(x, y), 5),
     }
+    from foldlab.aligners import kernels as K
+
+    yt = np.ascontiguousarray(y.T)
+    buf = np.empty((600, 2), dtype=np.int64)
+    fns["this revision's dtw_pair float64 (kernel only)"] = (
+        lambda: K.dtw_pair(x, yt, 0, 300, 1, -1, False, buf),
+        5,
+    )
     if base is not None:
-        yt = np.ascontiguousarray(y.T)
-        buf = np.empty((600, 2), dtype=np.int64)
         fns["baseline kernels, dtw_pair float64 (kernel only)"] = (
             lambda: base.dtw_pair(x, yt, 0, 300, 1, -1, False, buf),
             5,
@@ -234,7 +240,8 @@ def bench_canonical(rng: np.random.Generator, rounds: int, floors: Floors, base:
     gemm_floor = {64: 2 * 300 * 300 * 32 / floors.gemm64, 32: 2 * 300 * 300 * 32 / floors.gemm32}
     rows = []
     for name, v in sorted(med.items(), key=lambda kv: kv[1]):
-        floor = gemm_floor[32] if "float32" in name else gemm_floor[64] if "foldlab" in name else None
+        ours = "foldlab" in name or "dtw_pair" in name
+        floor = gemm_floor[32] if "float32" in name else gemm_floor[64] if ours else None
         rows.append(
             [
                 name,

@@ -21,7 +21,14 @@ Conventions shared by all kernels
   therefore agree exactly unless two paths tie to within the GEMM form's rounding (about 1e-13
   relatively in float64, 1e-6 in float32), where they may pick different, equally good paths.
 * BLAS products are kept small (``_BLAS_WORK``) so that OpenBLAS runs them on the calling thread: a
-  ``*_many`` batch then runs one product per numba thread and nothing spawns threads of its own.
+  ``*_many`` batch then runs one product per numba thread and nothing spawns threads of its own. Long
+  experts are cut into column blocks rather than into thin row tiles (``blas_tiling``).
+* **Symmetric DTW without a window** (the default) runs by anti-diagonals, block by block
+  (``dtw_wave_block``): along an anti-diagonal no cell depends on another, so one vectorised loop takes
+  them all, where a row is one long chain (each cell waits for its left neighbour). The block's local
+  costs are stored skewed (each anti-diagonal contiguous) as their distances are taken from the BLAS
+  tile; the operations, tie order and therefore the results are those of the row-by-row ``dtw_row``,
+  which the other patterns and windows use.
 * Hot loops index 1-D views from 0 (``row = a[lo:hi]; row[j]``; a 1-D slice of a C array stays
   C-contiguous in numba): LLVM can then prove every index non-negative, drop numba's negative-index
   wraparound and vectorise. An offset index (``a[off + j]``) kept the loops scalar, about 4x slower.
