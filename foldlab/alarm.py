@@ -126,11 +126,17 @@ class OffTrackAlarm:
         t = np.arange(feats.shape[0])
         return np.concatenate([feats[np.maximum(t - k, 0)] for k in self.lags], axis=1)
 
-    def _knn(self, q: np.ndarray, bank: np.ndarray, bank_sq: np.ndarray) -> np.ndarray:
-        d2 = np.einsum("ij,ij->i", q, q)[:, None] + bank_sq[None] - 2.0 * (q @ bank.T)
+    def _knn(self, q: np.ndarray, bank: np.ndarray, bank_sq: np.ndarray, rows: int = 512) -> np.ndarray:
+        """Mean distance of each row of ``q`` to its ``neighbours`` nearest bank rows (``rows`` at a time, so
+        that a long recording against a large bank stays in memory)."""
         k = min(self.neighbours, bank.shape[0])
-        near = np.partition(d2, k - 1, axis=1)[:, :k] if k < bank.shape[0] else d2
-        return np.sqrt(np.maximum(near, 0.0)).mean(axis=1)
+        out = np.empty(q.shape[0])
+        for s in range(0, q.shape[0], rows):
+            part = q[s : s + rows]
+            d2 = np.einsum("ij,ij->i", part, part)[:, None] + bank_sq[None] - 2.0 * (part @ bank.T)
+            near = np.partition(d2, k - 1, axis=1)[:, :k] if k < bank.shape[0] else d2
+            out[s : s + rows] = np.sqrt(np.maximum(near, 0.0)).mean(axis=1)
+        return out
 
     # -- the matched score (the first alarm) ----------------------------------------------------
     def _distances(self, chans: np.ndarray, index: np.ndarray, estimator: Any = None) -> np.ndarray:

@@ -91,6 +91,10 @@ def test_scores_of_normal_demos_sit_near_one(alarm: OffTrackAlarm) -> None:
     s = np.concatenate([alarm.scores(d) for d in _normal(6, np.random.default_rng(6))])
     assert 0.6 < np.median(s) < 1.6
     assert np.median(np.concatenate(alarm.bank_raw)) == pytest.approx(alarm.reference)
+    # a long recording is scored in blocks of rows: the same distances
+    q = alarm._histories(alarm._features(_path(90, np.random.default_rng(7))))
+    np.testing.assert_allclose(alarm._knn(q, alarm._bank, alarm._bank_sq, rows=7),
+                               alarm._knn(q, alarm._bank, alarm._bank_sq), rtol=1e-12)
 
 
 def test_calibration_gives_the_rate_asked_on_the_calibration_demos(
