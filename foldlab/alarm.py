@@ -3,9 +3,10 @@
 Progress says *how far* an execution is; process monitoring also needs *whether it is on track*. On track,
 the last few seconds look like a stretch of some normal demo; off track (a fake fold, random motion, an
 empty table, another method, a missed fold) no normal demo went that way. The score reads a frame's
-*history*: the embeddings of frames t, t-3, ..., t-24 (``lags``; frame 0 stands in before the start),
-stacked into one vector, and its mean distance to the ``neighbours`` nearest such vectors of the normal
-demos, the *bank* (the experts and, through :func:`session_alarm`, the dataset's train demos):
+*history*: the embeddings of frames t, t-3, ..., t-24 (``lags``; zeros for frames before the start, so a
+short history carries less evidence), stacked into one vector, and its mean distance to the ``neighbours``
+nearest such vectors of the normal demos, the *bank* (the experts and, through :func:`session_alarm`, the
+dataset's train demos):
 
     score(t) = mean over the last ``window`` frames of  knn_distance(history(t), bank)  /  reference
 
@@ -122,9 +123,10 @@ class OffTrackAlarm:
         return np.ascontiguousarray(chans.transpose(1, 0, 2).reshape(chans.shape[1], -1))
 
     def _histories(self, feats: np.ndarray) -> np.ndarray:
-        """(T, len(lags) * D): each frame's features and those ``lags`` frames back (frame 0 before it)."""
+        """(T, len(lags) * D): each frame's features and those ``lags`` frames back (zeros before frame 0)."""
         t = np.arange(feats.shape[0])
-        return np.concatenate([feats[np.maximum(t - k, 0)] for k in self.lags], axis=1)
+        parts = [np.where((t >= k)[:, None], feats[np.maximum(t - k, 0)], 0.0) for k in self.lags]
+        return np.concatenate(parts, axis=1)
 
     def _knn(self, q: np.ndarray, bank: np.ndarray, bank_sq: np.ndarray, rows: int = 512) -> np.ndarray:
         """Mean distance of each row of ``q`` to its ``neighbours`` nearest bank rows (``rows`` at a time, so
@@ -240,12 +242,10 @@ class AlarmStream:
         self.alarm = alarm
         self._recent: deque[float] = deque(maxlen=alarm.window)
         self._past: deque[np.ndarray] = deque(maxlen=max(alarm.lags) + 1)
-        self._first: np.ndarray | None = None
 
     def reset(self) -> None:
         self._recent.clear()
         self._past.clear()
-        self._first = None
 
     def update(self, embedding: np.ndarray, details: Any = None) -> float:
         alarm = self.alarm
@@ -260,11 +260,9 @@ class AlarmStream:
             raw = float(alarm._distances(chans, np.asarray(details.expert_index).reshape(-1, 1))[:, 0].min())
         else:
             f = alarm._features(a[:, None, :])[0]
-            if self._first is None:
-                self._first = f
             self._past.append(f)
             n = len(self._past)
-            q = np.concatenate([self._past[-1 - k] if k < n else self._first for k in alarm.lags])[None]
+            q = np.concatenate([self._past[-1 - k] if k < n else np.zeros_like(f) for k in alarm.lags])[None]
             raw = float(alarm._knn(q, alarm._bank, alarm._bank_sq)[0])
         self._recent.append(raw / alarm.reference)
         return float(np.mean(self._recent))
