@@ -9,6 +9,7 @@
 #   camera  + TCC + camera-robust training: each image standardised by its own channel statistics (exposure,
 #           white balance), and per sequence a random quarter turn and mirror, channel gains, grayscale, noise
 #           and a full hue rotation (foldlab/data/augment.py)
+# Ranked 2026-12-16 (README "Training", fourth round); round 2 of the camera recipe: configs/sweep/camera.yaml.
 base: ../quickstart.yaml
 space:
   recipe:
