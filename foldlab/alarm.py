@@ -4,7 +4,8 @@ Progress says *how far* an execution is; process monitoring also needs *whether 
 the last few seconds look like a stretch of some normal demo; off track (a fake fold, random motion, an
 empty table, another method, a missed fold) no normal demo went that way. The score reads a frame's
 *history*: the embeddings of frames t, t-3, ..., t-24 (``lags``; zeros for frames before the start, so a
-short history carries less evidence), stacked into one vector, and its mean distance to the ``neighbours``
+short history carries less evidence; frame t weighted so that it counts as much as the 8 before it), stacked
+into one vector, and its mean distance to the ``neighbours``
 nearest such vectors of the normal demos, the *bank* (the experts and, through :func:`session_alarm`, the
 dataset's train demos):
 
@@ -73,6 +74,9 @@ class OffTrackAlarm:
             to the nearest matched expert frame, the first alarm's score; ``normal`` is not used).
         lags: the frames back that make a history (``history``).
         neighbours: how many nearest bank histories are averaged (``history``).
+        present: the weight of the frame itself in its history (``history``; None: the square root of the
+            number of past frames, at least 1, so that the present weighs as much as the past in a squared
+            distance).
         window: causal smoothing of the score, in frames (1 = none).
         threshold: score above which a frame is off track (None until :meth:`calibrate` sets it).
         reference: the bank's own distance scale (computed leave-one-out when None).
@@ -86,6 +90,7 @@ class OffTrackAlarm:
         method: str = "history",
         lags: Sequence[int] = HISTORY_LAGS,
         neighbours: int = 3,
+        present: float | None = None,
         window: int = 1,
         threshold: float | None = None,
         reference: float | None = None,
@@ -103,6 +108,9 @@ class OffTrackAlarm:
         self.method = method
         self.lags = lags
         self.neighbours = int(neighbours)
+        self.present = float(max(1.0, np.sqrt(len(lags) - 1)) if present is None else present)
+        if not self.present > 0:
+            raise FoldlabError(f"alarm present: {present!r}; expected a weight > 0")
         self.window = int(window)
         self.threshold = None if threshold is None else float(threshold)
         self.rate: float | None = None
@@ -123,9 +131,11 @@ class OffTrackAlarm:
         return np.ascontiguousarray(chans.transpose(1, 0, 2).reshape(chans.shape[1], -1))
 
     def _histories(self, feats: np.ndarray) -> np.ndarray:
-        """(T, len(lags) * D): each frame's features and those ``lags`` frames back (zeros before frame 0)."""
+        """(T, len(lags) * D): each frame's features (times ``present``) and those ``lags`` frames back (zeros
+        before frame 0)."""
         t = np.arange(feats.shape[0])
         parts = [np.where((t >= k)[:, None], feats[np.maximum(t - k, 0)], 0.0) for k in self.lags]
+        parts[0] = parts[0] * self.present
         return np.concatenate(parts, axis=1)
 
     def _knn(self, q: np.ndarray, bank: np.ndarray, bank_sq: np.ndarray, rows: int = 512) -> np.ndarray:
@@ -228,6 +238,7 @@ class OffTrackAlarm:
             out.update(
                 lags=list(self.lags),
                 neighbours=self.neighbours,
+                present=self.present,
                 bank_demos=self._bank_demos,
                 bank_frames=int(self._bank.shape[0]),
             )
@@ -262,7 +273,9 @@ class AlarmStream:
             f = alarm._features(a[:, None, :])[0]
             self._past.append(f)
             n = len(self._past)
-            q = np.concatenate([self._past[-1 - k] if k < n else np.zeros_like(f) for k in alarm.lags])[None]
+            slots = [self._past[-1 - k] if k < n else np.zeros_like(f) for k in alarm.lags]
+            slots[0] = slots[0] * alarm.present
+            q = np.concatenate(slots)[None]
             raw = float(alarm._knn(q, alarm._bank, alarm._bank_sq)[0])
         self._recent.append(raw / alarm.reference)
         return float(np.mean(self._recent))

@@ -139,6 +139,8 @@ def test_bad_options_are_clear_errors(alarm: OffTrackAlarm) -> None:
         OffTrackAlarm(est, lags=(3, 6))
     with pytest.raises(FoldlabError, match="neighbours"):
         OffTrackAlarm(est, neighbours=0)
+    with pytest.raises(FoldlabError, match="present"):
+        OffTrackAlarm(est, present=0.0)
     with pytest.raises(FoldlabError, match="does not match the experts"):
         OffTrackAlarm(est, normal=[np.zeros((1, 20, D + 1))])
 
