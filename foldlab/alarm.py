@@ -5,9 +5,8 @@ the last few seconds look like a stretch of some normal demo; off track (a fake 
 empty table, another method, a missed fold) no normal demo went that way. The score reads a frame's
 *history*: the embeddings of frames t, t-3, ..., t-24 (``lags``; zeros for frames before the start, so a
 short history carries less evidence; frame t weighted so that it counts as much as the 8 before it), stacked
-into one vector, and its mean distance to the ``neighbours``
-nearest such vectors of the normal demos, the *bank* (the experts and, through :func:`session_alarm`, the
-dataset's train demos):
+into one vector, and its mean distance to the ``neighbours`` nearest such vectors of the normal demos, the
+*bank* (the experts and, through :func:`session_alarm`, the dataset's train demos):
 
     score(t) = mean over the last ``window`` frames of  knn_distance(history(t), bank)  /  reference
 
@@ -21,19 +20,22 @@ Why this score (README "Is the execution on track?", the numbers there): one fra
 off-track cases (a fake fold passes through a fold's poses, an air fold's frames are a fold's frames), a
 history of 2.4 s (10 fps) does not. On 4 checkpoints x (in distribution, shifted) it beat the first alarm's
 score (the distance to the nearest matched expert frame over the experts' leave-one-out scale,
-``method="matched"``, kept for comparison) on all 8 rows (mean ROC AUC 0.81 vs 0.65). Ranked on 4 or all 8
-rows, it matched or beat the experts' disagreement, the alignment cost, a progress drop, the experts alone
-as the bank, per-camera distances, a discounted-DTW match to the bank, histories shorter (1.5 s) or longer
-(3 s), 1 or 10 neighbours, and val-normalised mean/max combinations of these (none gained more than 0.01 on
-the mean). Appending the time since the start gained 0.02 on the mean but lost on 2 of 4 shifted rows and
-assumes the stream starts with the task; it is not used.
+``method="matched"``, kept for comparison) on all 8 rows (mean ROC AUC 0.856 vs 0.653). Zeros before the
+start (rather than copies of frame 0, whose look then counted 9 times) gained 0.027 on the mean, the present
+weighted as much as its past 0.022 more. Ranked on 4 or all 8 rows, it matched or beat the experts'
+disagreement, the alignment cost, a progress drop, per-camera distances, a discounted-DTW match to the bank,
+an autoregressive predictor's residual, a whitened history, histories shorter (1.5 s) or longer (3 s), 1 or
+10 neighbours, and val-normalised mean/max combinations of these (none gained more than 0.013 on the mean).
+Appending the time since the start gained 0.02 but lost on 2 of 4 shifted rows and assumes the stream starts
+with the task; it is not used. The bank: the experts alone do better in distribution and much worse on the
+shifted set (3 demos cannot cover unseen looks); the experts and the train split have the best mean.
 
 The false-alarm rate: the threshold is the val frames' quantile, unbiased when val and test demos are
-alike, but false alarms cluster in a few demos (at a 5% threshold half the normal demos raise none, one
-raises 24-43%): with 4 nominal test demos the measured rate ranges over about 0-17% (5-95%, in
-distribution, resampling which normal demos calibrate and which test) whatever the score. The bank's
-leave-one-out scores as more calibration data were biased (3-10% in distribution, 0% with the shifted set's
-8-demo bank).
+alike, but false alarms cluster in a few demos (at a 5% threshold a third of the normal demos raise none,
+one raises 16-32%): with 4 nominal test demos the measured rate ranges over about 0-15% (5-95%, in
+distribution, resampling which normal demos calibrate and which test). Pooling the bank's leave-one-out
+scores into the calibration helped a little in distribution and broke with the shifted set's 8-demo bank
+(its leave-one-out distances are large: next to no false alarms); it is not used.
 """
 
 from __future__ import annotations
