@@ -110,6 +110,35 @@ def test_calibration_gives_the_rate_asked_on_the_calibration_demos(
         assert abs(observed - rate) < 0.01
 
 
+def test_session_alarm_banks_the_train_demos_and_calibrates_on_val(alarm: OffTrackAlarm) -> None:
+    """session_alarm: the bank is the experts and the train split's other demos (never the val demos it is
+    calibrated on); no val demos, no alarm."""
+    from types import SimpleNamespace
+
+    from foldlab.alarm import session_alarm
+
+    rng = np.random.default_rng(8)
+    arrays = {f"train_{k}": d for k, d in enumerate(_normal(5, rng))}
+    arrays.update({f"val_{k}": d for k, d in enumerate(_normal(4, rng))})
+    demos = {i: SimpleNamespace(id=i, cameras=["cam0"]) for i in arrays}
+    splits = {"train": [demos[i] for i in demos if i.startswith("train")],
+              "val": [demos[i] for i in demos if i.startswith("val")], "empty": []}
+    session = SimpleNamespace(
+        estimator=alarm.estimator,
+        experts=[demos["train_0"]],  # an expert listed in the train split is not banked twice
+        cameras=["cam0"],
+        index=SimpleNamespace(split=lambda name: splits[name]),
+        embedder=SimpleNamespace(embed_demo=lambda d: arrays[d.id]),
+    )
+    a = session_alarm(session, 0.1)
+    assert a is not None and a.rate == 0.1
+    assert a.record()["bank_demos"] == 3 + 4  # the estimator's 3 experts + train_1..train_4
+    val = np.concatenate([a.scores(arrays[f"val_{k}"]) for k in range(4)])
+    assert abs(np.mean(a.off_track(val)) - 0.1) < 0.01
+    assert session_alarm(session, 0.1, bank_split=None).record()["bank_demos"] == 3
+    assert session_alarm(session, 0.1, split="empty") is None
+
+
 @pytest.mark.parametrize("method", ["history", "matched"])
 def test_stream_equals_offline_scores(alarm: OffTrackAlarm, method: str) -> None:
     a = alarm if method == "history" else OffTrackAlarm(alarm.estimator, method="matched", window=3)
