@@ -366,3 +366,7 @@ def test_blas_tiling_bounds_each_product():
         assert rows % 4 == 0 and 4 <= rows <= max(4, n + 3) and 1 <= cols <= m
         assert rows * cols * d <= K._BLAS_WORK or cols == 1
     assert K.blas_tiling(300, 300, 3, 8)[0] == 0  # direct distances below d = 4
+    for n, m, d in ((300, 300, 32), (3000, 3000, 32), (300, 300, 2000), (1, 1, 4), (300, 300, 3)):
+        rows, cols, blas = K.wave_tiling(n, m, d)
+        assert 1 <= rows <= n and 1 <= cols <= m and blas == (d >= 4)
+        assert not blas or 4 * cols * d <= K._BLAS_WORK

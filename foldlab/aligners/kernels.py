@@ -81,6 +81,10 @@ __all__ = [
     "direct_cost",
     "dtw_pair",
     "dtw_path_cost",
+    "dtw_wave_block",
+    "dtw_wave_pair",
+    "lane_stride",
+    "wave_tiling",
     "dtw_row",
     "dtw_select_end",
     "local_cost_matrix",
@@ -603,8 +607,13 @@ def _wave_backtrack(ds, rb, cb, n, i, j, path):
 @njit(cache=True, nogil=True)
 def wave_tiling(n, m, d):
     """``(rows, cols, blas)``: the blocks of :func:`dtw_wave_block` for an (n, m) matrix of ``d``-dim
-    frames, and whether their local costs come from BLAS (``d >= 4``)."""
-    return min(n, _WAVE_ROWS), min(m, _WAVE_COLS), d >= _BLAS_MIN_DIM
+    frames, and whether their local costs come from BLAS (``d >= 4``; narrower blocks where ``d`` is so
+    large that 4 rows of 300 columns would pass ``_BLAS_WORK``)."""
+    cols = min(m, _WAVE_COLS)
+    blas = d >= _BLAS_MIN_DIM
+    if blas:
+        cols = max(1, min(cols, _BLAS_WORK // (4 * d)))
+    return min(n, _WAVE_ROWS), cols, blas
 
 
 @njit(cache=True, nogil=True)
