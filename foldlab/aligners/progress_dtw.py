@@ -102,13 +102,12 @@ class ProgressDTW(Aligner):
         K.progress_many(
             b.xs, b.qoff, b.yt, b.eoff, b.pq, b.pe, self.max_step, self.open_begin, costs, path_j, joff
         )
-        flat = [
-            Alignment(
-                float(costs[p]),
-                np.stack([np.arange(lengths[p], dtype=np.int64), path_j[joff[p] : joff[p + 1]]], axis=1),
-            )
-            for p in range(len(lengths))
-        ]
+        # All paths in one (sum N, 2) array, each alignment a view of its rows: one np.stack per pair cost
+        # as much as a tenth of the kernel.
+        paths = np.empty((len(path_j), 2), dtype=np.int64)
+        paths[:, 0] = np.arange(len(path_j), dtype=np.int64) - np.repeat(joff[:-1], lengths)
+        paths[:, 1] = path_j
+        flat = [Alignment(float(costs[p]), paths[joff[p] : joff[p + 1]]) for p in range(len(lengths))]
         return b.nest(flat)
 
     def online(self, experts: Sequence[np.ndarray]) -> ProgressDTWOnline:
