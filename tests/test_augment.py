@@ -75,3 +75,20 @@ def test_a_standardising_backbone_ignores_exposure_and_white_balance() -> None:
     with torch.no_grad():
         torch.testing.assert_close(net(balanced), net(images), atol=2e-3, rtol=0)
         assert not torch.allclose(small_cnn(width=8).eval()(balanced), small_cnn(width=8).eval()(images))
+
+
+def test_rot90_demo_turns_every_camera_of_a_demo_alike() -> None:
+    """``rot90: demo``: the cameras of one demo (groups sharing a scene) get one turn, so a triplet's
+    cross-view positives keep one orientation; demos differ. Without scenes: a turn per sequence."""
+    img = torch.rand(1, 3, 8, 8, generator=torch.Generator().manual_seed(0))
+    images = img.repeat(24, 1, 1, 1)  # 8 demos x 3 cameras, one image each
+    groups, scenes = torch.arange(24), torch.arange(24) // 3
+    aug = Augment(8, brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1), rot90="demo")
+    out = aug.apply_groups(images, groups, seed=5, scenes=scenes)
+    for d in range(8):
+        assert torch.equal(out[3 * d], out[3 * d + 1]) and torch.equal(out[3 * d], out[3 * d + 2])
+    assert len({tuple(out[3 * d].flatten()[:5].tolist()) for d in range(8)}) > 1  # demos differ
+    per_camera = aug.apply_groups(images, groups, seed=5)
+    assert any(not torch.equal(per_camera[3 * d], per_camera[3 * d + 1]) for d in range(8))
+    with pytest.raises(FoldlabError, match="rot90"):
+        Augment(8, rot90="scene")

@@ -12,9 +12,11 @@ region (such as the arms, which move with time in every demo) can carry the whol
 
 Optional **camera changes** (off by default), for recordings made with other cameras than the training ones:
 ``rot90`` turns a sequence by a random multiple of 90 degrees and mirrors it half of the time (a camera can
-be mounted any way round over a table), ``gain`` multiplies each colour channel by its own factor (white
-balance, coloured light), ``grayscale`` drops colour from a share of the sequences, and ``noise`` adds sensor
-noise of a random strength (drawn per sequence, fresh in every frame, as a sensor's is).
+be mounted any way round over a table; ``rot90: demo`` turns all cameras of a demo alike, so that the
+cross-view positives of a triplet keep one orientation and only demos differ), ``gain`` multiplies each
+colour channel by its own factor (white balance, coloured light), ``grayscale`` drops colour from a share of
+the sequences, and ``noise`` adds sensor noise of a random strength (drawn per sequence, fresh in every
+frame, as a sensor's is).
 """
 
 from __future__ import annotations
@@ -86,7 +88,9 @@ class Augment:
             drawn per image, not per sequence (see the module docstring).
         erase_scale: area fraction range of the rectangle.
         erase_ratio: aspect ratio range of the rectangle (height / width).
-        rot90: turn each sequence by a random multiple of 90 degrees and mirror half of them.
+        rot90: turn each sequence by a random multiple of 90 degrees and mirror half of them (``True`` or
+            ``"camera"``); ``"demo"``: one turn per demo for all its cameras (``scenes`` of
+            :meth:`apply_groups`).
         gain: each channel's gain drawn in ``[1 - gain, 1 + gain]`` per sequence (0: off).
         grayscale: probability that a sequence loses its colour.
         noise: the largest standard deviation of Gaussian pixel noise (a sequence draws its own in
@@ -107,7 +111,7 @@ class Augment:
         erase: float = 0.0,
         erase_scale: tuple[float, float] = (0.02, 0.15),
         erase_ratio: tuple[float, float] = (0.3, 3.3),
-        rot90: bool = False,
+        rot90: bool | str = False,
         gain: float = 0.0,
         grayscale: float = 0.0,
         noise: float = 0.0,
@@ -115,7 +119,10 @@ class Augment:
         for name, value in (("gain", gain), ("grayscale", grayscale), ("noise", noise)):
             if not 0.0 <= float(value) < 1.0:
                 raise FoldlabError(f"Augment: {name}={value!r} must be a number in [0, 1)")
-        self.rot90, self.gain = bool(rot90), float(gain)
+        if rot90 not in (False, True, "camera", "demo"):
+            raise FoldlabError(f"Augment: rot90={rot90!r}; accepted: false, true (or 'camera'), 'demo'")
+        self.rot90: str | None = "camera" if rot90 is True else rot90 or None
+        self.gain = float(gain)
         self.grayscale, self.noise = float(grayscale), float(noise)
         steps: list[v2.Transform] = []
         if tuple(crop_scale) != (1.0, 1.0):
@@ -144,16 +151,22 @@ class Augment:
         self.erase_scale = (lo, hi)
         self.erase_ratio = (rlo, rhi)
 
-    def __call__(self, images: torch.Tensor) -> torch.Tensor:
-        """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W), then erasing."""
-        out = self._camera(self.transform(images)).clamp_(0.0, 1.0)
+    def __call__(self, images: torch.Tensor, turn: tuple[int, bool] | None = None) -> torch.Tensor:
+        """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W), then erasing;
+        ``turn`` (quarter turns, mirrored) replaces the rot90 draw (one shared by a demo's cameras)."""
+        out = self._camera(self.transform(images), turn).clamp_(0.0, 1.0)
         return self._erase(out) if self.erase > 0 else out
 
-    def _camera(self, images: torch.Tensor) -> torch.Tensor:
+    @staticmethod
+    def _draw_turn() -> tuple[int, bool]:
+        return int(torch.randint(4, ()).item()), bool(torch.rand(()) < 0.5)
+
+    def _camera(self, images: torch.Tensor, turn: tuple[int, bool] | None = None) -> torch.Tensor:
         """The optional camera changes, one draw for the whole sequence (noise: fresh per pixel)."""
         if self.rot90:
-            images = torch.rot90(images, int(torch.randint(4, ()).item()), dims=(2, 3))
-            if torch.rand(()) < 0.5:
+            k, mirror = turn or self._draw_turn()
+            images = torch.rot90(images, k, dims=(2, 3))
+            if mirror:
                 images = images.flip(3)
         if self.gain:
             images = images * torch.empty(1, 3, 1, 1).uniform_(1 - self.gain, 1 + self.gain).to(images.dtype)
@@ -179,18 +192,25 @@ class Augment:
             images[i, :, top[i] : top[i] + eh[i], left[i] : left[i] + ew[i]] = colour[i]
         return images
 
-    def apply_groups(self, images: torch.Tensor, groups: torch.Tensor, seed: int) -> torch.Tensor:
-        """Augment ``images`` (B, 3, H, W) with one parameter draw per distinct value of ``groups`` (B,).
+    def apply_groups(
+        self, images: torch.Tensor, groups: torch.Tensor, seed: int, scenes: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Augment ``images`` (B, 3, H, W) with one parameter draw per distinct value of ``groups`` (B,);
+        with ``rot90: demo``, one turn per distinct value of ``scenes`` (B,: the demo of each image).
 
         Draws come from ``seed`` (the global torch RNG is saved and restored around them), so a batch is
         reproducible and training's own randomness is not disturbed.
         """
         out = images.clone()
+        turns: dict[int, tuple[int, bool]] = {}
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             for g in torch.unique(groups).tolist():
                 sel = (groups == g).nonzero(as_tuple=True)[0]
-                out[sel] = self(images[sel])
+                turn = None
+                if self.rot90 == "demo" and scenes is not None:
+                    turn = turns.setdefault(int(scenes[sel[0]]), self._draw_turn())
+                out[sel] = self(images[sel], turn)
         return out
 
     def __repr__(self) -> str:

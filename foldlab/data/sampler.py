@@ -239,7 +239,9 @@ class TimeContrastiveDataset(Dataset):
         if self.augment is not None:
             # Group = batch slot of the demo x camera, so each sequence keeps one set of parameters.
             slot = torch.arange(n_demos)[:, None, None].expand(shape).reshape(-1)
-            batch["images"] = self.augment.apply_groups(images, slot * n_cams + batch["camera"], spec.seed)
+            batch["images"] = self.augment.apply_groups(
+                images, slot * n_cams + batch["camera"], spec.seed, scenes=slot
+            )
         return batch
 
 
