@@ -1,0 +1,13 @@
+# Overlay: camera-robust training, for recordings made with other cameras, light or cloth than the training ones.
+#   foldlab fit --config quickstart --config experiment/camera_robust
+# Each image standardised by its own channel statistics (exposure, white balance), and per camera sequence a
+# random quarter turn and mirror (a camera can be mounted any way round), channel gains and sensor noise
+# (foldlab/data/augment.py). Ranked over seeds against the plain quickstart (README "Training", fourth round):
+# on the shifted set (`foldlab synth --preset shifted`) it passes 7 verdicts against 1 and follows nominal demos
+# (spearman 0.96 vs 0.64), and in distribution a fake fold no longer moves it (rise 0.04-0.08, all seeds), but
+# it learns the training look slower (val frac_pos_closer 0.47 vs 0.87 after 800 steps) and counts time worse
+# there (nominal mae 0.09 vs 0.03). Give it more steps (trainer.max_steps) if the budget allows.
+model:
+  backbone: {name: small_cnn, reduction: 4, width: 24, standardize: true}
+data:
+  augment: {crop_scale: [1.0, 1.0], rot90: true, gain: 0.15, noise: 0.03}
