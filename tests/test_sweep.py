@@ -387,12 +387,20 @@ def test_range_sweep_runs_n_trials_with_tpe(tmp_path):
 
 def test_many_worker_processes_claim_every_grid_point_once(tmp_path):
     # Three real workers race for a 3 x 2 grid in the default storage (SQLite next to the outputs); the trials
-    # themselves are instant, so the claims collide as often as they can.
+    # themselves are instant, so the claims collide as often as they can. A worker's first trial waits (30 s
+    # at most) until a second worker has claimed one too: on a fast machine the first worker to start would
+    # otherwise finish the whole grid before the others have imported foldlab.
     (tmp_path / "fast_objective.py").write_text(
         textwrap.dedent(
             """
-            import time
+            import os, time
             def objective(trial, config, trial_dir, spec):
+                seen = trial_dir.parent / "workers"
+                seen.mkdir(exist_ok=True)
+                (seen / str(os.getpid())).touch()
+                deadline = time.monotonic() + 30
+                while len(list(seen.iterdir())) < 2 and time.monotonic() < deadline:
+                    time.sleep(0.05)
                 time.sleep(0.05)
                 return config["model"]["lr"] + config["model"]["margin"]
             """
