@@ -92,3 +92,49 @@ def test_rot90_demo_turns_every_camera_of_a_demo_alike() -> None:
     assert any(not torch.equal(per_camera[3 * d], per_camera[3 * d + 1]) for d in range(8))
     with pytest.raises(FoldlabError, match="rot90"):
         Augment(8, rot90="scene")
+
+
+def test_camera_curriculum_turns_no_sequence_before_its_ramp_then_a_rising_share() -> None:
+    """``camera_ramp`` (issue 11: learn the training look first, other cameras later): no sequence gets the
+    camera changes before the ramp's start, about half of them halfway, all of them after its end; the
+    colour jitter is applied throughout. A batch is a function of (seed, step), so a resumed run agrees."""
+    images = torch.rand(1, 3, 8, 8, generator=torch.Generator().manual_seed(0)).repeat(400, 1, 1, 1)
+    groups = torch.arange(400)  # one sequence per image
+    plain = dict(brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1))
+    aug = Augment(8, **plain, gain=0.5, camera_ramp=(100, 300))
+    assert [aug.camera_share_at(s) for s in (0, 99, 100, 200, 300, 10_000)] == [0.0, 0.0, 0.0, 0.5, 1.0, 1.0]
+
+    def changed(step: int) -> float:
+        out = aug.apply_groups(images, groups, seed=7, step=step)
+        return float((out != images).flatten(1).any(1).float().mean())
+
+    assert changed(50) == 0.0
+    assert 0.4 < changed(200) < 0.6
+    assert changed(300) == 1.0
+    torch.testing.assert_close(
+        aug.apply_groups(images, groups, seed=7, step=200), aug.apply_groups(images, groups, seed=7, step=200)
+    )
+    # a share below 1 without a ramp: that share from the first batch
+    assert 0.15 < float(
+        (Augment(8, **plain, gain=0.5, camera_share=0.25).apply_groups(images, groups, seed=1) != images)
+        .flatten(1).any(1).float().mean()
+    ) < 0.35
+    # without a curriculum the training batch changes nothing
+    no_ramp = Augment(8, **plain, gain=0.5)
+    torch.testing.assert_close(
+        no_ramp.apply_groups(images, groups, seed=3, step=0),
+        no_ramp.apply_groups(images, groups, seed=3, step=999),
+    )
+
+
+@pytest.mark.parametrize(
+    ("option", "match"),
+    [
+        ({"camera_share": 1.5}, r"camera_share=1.5.*\[0, 1\]"),
+        ({"camera_ramp": (300, 100)}, r"camera_ramp=\(300, 100\)"),
+        ({"camera_ramp": (0.2, 0.5)}, "training batches"),
+    ],
+)
+def test_camera_curriculum_bad_options_say_what_is_accepted(option: dict, match: str) -> None:
+    with pytest.raises(FoldlabError, match=match):
+        Augment(8, rot90=True, **option)

@@ -320,11 +320,13 @@ def test_sampler_resume_yields_the_rest_of_the_epoch_then_whole_epochs() -> None
     frames = {"a": 40, "b": 30, "c": 50}
 
     def specs(sampler: MultiViewBatchSampler) -> list[tuple]:
-        return [(s.demos, s.frames.tolist(), s.seed) for s in sampler]
+        return [(s.demos, s.frames.tolist(), s.seed, s.step) for s in sampler]
 
     straight = MultiViewBatchSampler(frames, 3, 2, 4, batches_per_epoch=5, seed=3)
     straight.set_epoch(2)
     epoch2 = specs(straight)
+    # each batch knows its place in training (the camera curriculum reads it), resumed or not
+    assert [s[3] for s in epoch2] == [10, 11, 12, 13, 14]
     straight.set_epoch(3)
     epoch3 = specs(straight)
 

@@ -17,6 +17,12 @@ cross-view positives of a triplet keep one orientation and only demos differ), `
 colour channel by its own factor (white balance, coloured light), ``grayscale`` drops colour from a share of
 the sequences, and ``noise`` adds sensor noise of a random strength (drawn per sequence, fresh in every
 frame, as a sensor's is).
+
+A **camera curriculum** (``camera_ramp``, ``camera_share``) gives the camera changes to only a share of the
+sequences, rising linearly over training: the network first learns time on the cameras as they are, then the
+invariance to other cameras, rather than both at once from step 0 (which learns the training look 2x slower,
+README "Training"). The training batch's index (``BatchSpec.step``) sets the share, so a resumed run continues
+the same curriculum.
 """
 
 from __future__ import annotations
@@ -95,6 +101,10 @@ class Augment:
         grayscale: probability that a sequence loses its colour.
         noise: the largest standard deviation of Gaussian pixel noise (a sequence draws its own in
             ``[0, noise]``; 0: off).
+        camera_share: the share of sequences (of demos with ``rot90: demo``) that get the camera changes
+            (rot90, gain, grayscale, noise); 1 (the default): all of them.
+        camera_ramp: ``(start, end)`` training batches: the share is 0 before ``start`` and rises linearly
+            to ``camera_share`` at ``end`` (``None``, the default: ``camera_share`` from the first batch).
     """
 
     def __init__(
@@ -115,6 +125,8 @@ class Augment:
         gain: float = 0.0,
         grayscale: float = 0.0,
         noise: float = 0.0,
+        camera_share: float = 1.0,
+        camera_ramp: tuple[int, int] | None = None,
     ) -> None:
         for name, value in (("gain", gain), ("grayscale", grayscale), ("noise", noise)):
             if not 0.0 <= float(value) < 1.0:
@@ -124,6 +136,18 @@ class Augment:
         self.rot90: str | None = "camera" if rot90 is True else rot90 or None
         self.gain = float(gain)
         self.grayscale, self.noise = float(grayscale), float(noise)
+        if not 0.0 <= float(camera_share) <= 1.0:
+            raise FoldlabError(f"Augment: camera_share={camera_share!r} must be a share in [0, 1]")
+        if camera_ramp is not None:
+            ramp = tuple(camera_ramp)
+            whole = len(ramp) == 2 and all(isinstance(v, int) and v >= 0 for v in ramp)
+            if not (whole and ramp[0] <= ramp[1]):
+                raise FoldlabError(
+                    f"Augment: camera_ramp={camera_ramp!r} must be [start, end], training batches with "
+                    "0 <= start <= end (or null for no ramp)"
+                )
+            camera_ramp = (int(ramp[0]), int(ramp[1]))
+        self.camera_share, self.camera_ramp = float(camera_share), camera_ramp
         steps: list[v2.Transform] = []
         if tuple(crop_scale) != (1.0, 1.0):
             steps.append(
@@ -151,11 +175,28 @@ class Augment:
         self.erase_scale = (lo, hi)
         self.erase_ratio = (rlo, rhi)
 
-    def __call__(self, images: torch.Tensor, turn: tuple[int, bool] | None = None) -> torch.Tensor:
+    def __call__(
+        self, images: torch.Tensor, turn: tuple[int, bool] | None = None, camera: bool = True
+    ) -> torch.Tensor:
         """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W), then erasing;
-        ``turn`` (quarter turns, mirrored) replaces the rot90 draw (one shared by a demo's cameras)."""
-        out = self._camera(self.transform(images), turn).clamp_(0.0, 1.0)
+        ``turn`` (quarter turns, mirrored) replaces the rot90 draw (one shared by a demo's cameras);
+        ``camera=False`` leaves out the camera changes (the curriculum's unchanged share)."""
+        out = self.transform(images)
+        out = (self._camera(out, turn) if camera else out).clamp_(0.0, 1.0)
         return self._erase(out) if self.erase > 0 else out
+
+    @property
+    def _has_camera(self) -> bool:
+        return bool(self.rot90 or self.gain or self.grayscale or self.noise)
+
+    def camera_share_at(self, step: int) -> float:
+        """The share of sequences that get the camera changes at training batch ``step``."""
+        if self.camera_ramp is None:
+            return self.camera_share
+        start, end = self.camera_ramp
+        if step < start:
+            return 0.0
+        return self.camera_share * (1.0 if step >= end else (step - start) / (end - start))
 
     @staticmethod
     def _draw_turn() -> tuple[int, bool]:
@@ -193,24 +234,35 @@ class Augment:
         return images
 
     def apply_groups(
-        self, images: torch.Tensor, groups: torch.Tensor, seed: int, scenes: torch.Tensor | None = None
+        self,
+        images: torch.Tensor,
+        groups: torch.Tensor,
+        seed: int,
+        scenes: torch.Tensor | None = None,
+        step: int = 0,
     ) -> torch.Tensor:
         """Augment ``images`` (B, 3, H, W) with one parameter draw per distinct value of ``groups`` (B,);
         with ``rot90: demo``, one turn per distinct value of ``scenes`` (B,: the demo of each image).
+        ``step`` (the training batch) sets the curriculum's share of sequences with camera changes.
 
         Draws come from ``seed`` (the global torch RNG is saved and restored around them), so a batch is
         reproducible and training's own randomness is not disturbed.
         """
         out = images.clone()
+        per_demo = self.rot90 == "demo" and scenes is not None
+        share = self.camera_share_at(step)
+        # Drawn only with a curriculum, so that recipes without one keep their exact random stream.
+        curriculum = self._has_camera and (self.camera_ramp is not None or share < 1.0)
         turns: dict[int, tuple[int, bool]] = {}
+        changed: dict[int, bool] = {}
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             for g in torch.unique(groups).tolist():
                 sel = (groups == g).nonzero(as_tuple=True)[0]
-                turn = None
-                if self.rot90 == "demo" and scenes is not None:
-                    turn = turns.setdefault(int(scenes[sel[0]]), self._draw_turn())
-                out[sel] = self(images[sel], turn)
+                key = int(scenes[sel[0]]) if per_demo else int(g)
+                camera = changed.setdefault(key, bool(torch.rand(()) < share)) if curriculum else True
+                turn = turns.setdefault(key, self._draw_turn()) if per_demo and camera else None
+                out[sel] = self(images[sel], turn, camera)
         return out
 
     def __repr__(self) -> str:
@@ -219,4 +271,6 @@ class Augment:
             f"{k}={v}" for k, v in (("rot90", self.rot90), ("gain", self.gain), ("grayscale", self.grayscale),
                                      ("noise", self.noise)) if v
         )
+        if camera and (self.camera_ramp is not None or self.camera_share < 1.0):
+            camera += f", camera_share={self.camera_share}, camera_ramp={self.camera_ramp}"
         return f"Augment({self.transform}{erase}{', ' + camera if camera else ''})"

@@ -47,11 +47,13 @@ __all__ = ["BatchSpec", "MultiViewBatchSampler", "TimeContrastiveDataset", "make
 
 @dataclass(frozen=True)
 class BatchSpec:
-    """One batch to build: the demos, the frame of each of their time steps, and the augmentation seed."""
+    """One batch to build: the demos, the frame of each of their time steps, the augmentation seed, and the
+    batch's place in training (an augmentation curriculum reads it; validation batches have step 0)."""
 
     demos: tuple[str, ...]
     frames: np.ndarray  # (demos_per_batch, steps_per_demo) int64
     seed: int
+    step: int = 0  # epoch * batches_per_epoch + i: this rank's training batches so far
 
 
 class MultiViewBatchSampler(DistributedSampler):
@@ -162,12 +164,13 @@ class MultiViewBatchSampler(DistributedSampler):
     def __iter__(self):
         rng = np.random.default_rng([self.seed, self.rank, 0 if self.fixed else self.epoch])
         skip, self._skip = self._skip, 0
+        first = 0 if self.fixed else self.epoch * self.batches_per_epoch
         for i in range(self.batches_per_epoch):
-            spec = self._draw(rng)
+            spec = self._draw(rng, first + i)
             if i >= skip:
                 yield spec
 
-    def _draw(self, rng: np.random.Generator) -> BatchSpec:
+    def _draw(self, rng: np.random.Generator, step: int = 0) -> BatchSpec:
         n = len(self.demo_ids)
         if n >= self.demos_per_batch:
             picks = rng.choice(n, size=self.demos_per_batch, replace=False)
@@ -175,7 +178,7 @@ class MultiViewBatchSampler(DistributedSampler):
             picks = np.concatenate([rng.permutation(n), rng.integers(0, n, self.demos_per_batch - n)])
         demos = tuple(self.demo_ids[i] for i in picks)
         frames = np.stack([self._steps(rng, self.num_frames[d]) for d in demos])
-        return BatchSpec(demos=demos, frames=frames, seed=int(rng.integers(0, 2**31 - 1)))
+        return BatchSpec(demos=demos, frames=frames, seed=int(rng.integers(0, 2**31 - 1)), step=step)
 
     def _steps(self, rng: np.random.Generator, num_frames: int) -> np.ndarray:
         if self.num_cameras > 1:
@@ -240,7 +243,7 @@ class TimeContrastiveDataset(Dataset):
             # Group = batch slot of the demo x camera, so each sequence keeps one set of parameters.
             slot = torch.arange(n_demos)[:, None, None].expand(shape).reshape(-1)
             batch["images"] = self.augment.apply_groups(
-                images, slot * n_cams + batch["camera"], spec.seed, scenes=slot
+                images, slot * n_cams + batch["camera"], spec.seed, scenes=slot, step=spec.step
             )
         return batch
 
