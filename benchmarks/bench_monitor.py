@@ -89,8 +89,8 @@ def main() -> None:
         for name, session in (("pytorch", torch_session), ("exported", onnx_session)):
             for src in sources:
                 summary = monitor(session, src, echo=lambda _line: None, frame_timeout=None)
-                for stage, values in summary.latency_ms.items():
-                    stages[name].setdefault(stage, []).extend(values)
+                for stage, values in summary.latency_ms.items():  # short runs: every value is kept
+                    stages[name].setdefault(stage, []).extend(values.values())
 
     print(
         f"CPU: {cpu_model()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}; "

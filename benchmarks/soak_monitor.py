@@ -17,6 +17,7 @@ checkpoint on it (a minute): enough to exercise the pipeline, not the quickstart
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import platform
@@ -154,11 +155,15 @@ def windows(values: list[float], size: int) -> list[tuple[int, float, float, flo
 
 
 def history_mb(summary: Any) -> float:
-    """MiB held by the summary's per-frame lists (progress, band, latencies: a float object and a list slot
-    per value)."""
-    lists = [v for v in vars(summary).values() if isinstance(v, list)]
-    lists += [v for v in summary.latency_ms.values() if isinstance(v, list)]
-    return sum(sys.getsizeof(x) + 24 * len(x) for x in lists) / 2**20
+    """MiB held by the summary's per-frame records (bounded: foldlab.tools.monitor.MonitorSummary.nbytes)."""
+    return summary.nbytes() / 2**20
+
+
+def logged_ms(path: Path, stage: str) -> list[float]:
+    """Every frame's latency of ``stage`` from the monitor's CSV log (the summary keeps histograms only)."""
+    with open(path, newline="") as f:
+        values = [float(r[f"{stage}_ms"]) for r in csv.DictReader(f)]
+    return [v for v in values if not np.isnan(v)]
 
 
 def state_size(stream: Any) -> tuple[int, int]:
@@ -295,8 +300,8 @@ def main() -> int:
         float(np.polyfit(frames[after], rss[after], 1)[0] * 1000 * 1024) if after.sum() > 2 else float("nan")
     )
     growth = 100 * (final - base) / base
-    wins = windows(summary.latency_ms["total"], args.window)
-    align = windows(summary.latency_ms.get("align", []), args.window)
+    wins = windows(logged_ms(work / "soak.csv", "total"), args.window)
+    align = windows(logged_ms(work / "soak.csv", "align"), args.window)
     hist = history_mb(summary)
     print(
         f"{summary.frames} frames in {wall:.0f} s ({summary.frames / wall:.0f} frames/s), load average "
@@ -305,7 +310,7 @@ def main() -> int:
     print(
         f"RSS: {rss[0]:.1f} MiB at frame 0, {base:.1f} MiB after the warm-up (frame "
         f"{int(frames[after][0])}), {final:.1f} MiB at frame {int(frames[-1])}, max {rss[after].max():.1f}: "
-        f"growth {growth:+.2f}% (trend {slope:+.1f} KiB per 1000 frames); the summary's per-frame lists "
+        f"growth {growth:+.2f}% (trend {slope:+.1f} KiB per 1000 frames); the summary's per-frame records "
         f"hold {hist:.2f} MiB at the end"
     )
     print("\n| window (frames) | total p50 ms | total p99 ms | total min ms | align p50 ms |")

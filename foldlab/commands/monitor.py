@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from foldlab.commands.options import (
     add_alarm_option,
@@ -16,6 +17,7 @@ from foldlab.commands.options import (
     session_from_args,
     write_json,
 )
+from foldlab.errors import FoldlabError
 
 HELP = "live progress of a video file or camera, frame by frame (online aligner), with per-frame latency"
 
@@ -50,7 +52,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--quiet", action="store_true", help="print only the summary")
     parser.add_argument(
-        "--csv", metavar="FILE", help="write per-frame progress, band and latencies to this CSV"
+        "--csv",
+        metavar="FILE",
+        help="write per-frame progress, band, latencies and execution to this CSV: every frame, however "
+        "long the run (the summary in memory keeps every frame up to 10,000, then every k-th, and latency "
+        "histograms)",
     )
     parser.add_argument("--plot", metavar="FILE.png", help="write the progress curve at the end")
     parser.add_argument(
@@ -67,12 +73,68 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="waits of --frame-timeout before the monitor gives up on a stalled camera (default: 3)",
     )
+    boundary = parser.add_argument_group(
+        "execution boundary",
+        "a camera over a work table sees one execution after another; without a boundary the stream is "
+        "aligned as one execution, so the next one starts at 'done' and lags while the matched expert frames "
+        "walk back",
+    )
+    boundary.add_argument(
+        "--executions",
+        action="store_true",
+        help="start the progress (and the alarm's history) again when a new execution starts: once progress "
+        "reached --done-at, --start-dwell frames in a row that look like the experts' start (their embedding "
+        "within a distance of the experts' first frames, calibrated from the experts) begin the next one. "
+        "Off by default: a stream of one execution needs none, and an unfold back to the start after a "
+        "fold would be cut in two. The summary lists the executions (start and end frame, final and peak "
+        "progress, completed); the CSV gains a 'start_distance' column",
+    )
+    boundary.add_argument(
+        "--done-at",
+        type=float,
+        metavar="P",
+        help="progress from which an execution is done, in (0, 1] (default: 0.9)",
+    )
+    boundary.add_argument(
+        "--start-dwell",
+        type=int,
+        metavar="N",
+        help="frames in a row that must look like the start, >= 1 (default: 5)",
+    )
+    boundary.add_argument(
+        "--start-threshold",
+        type=float,
+        metavar="D",
+        help="embedding distance to the experts' start below which a frame looks like one, > 0 "
+        "(default: calibrated, between the experts' openings and their endings; the CSV's start_distance "
+        "column shows the distances a stream gives)",
+    )
     add_scoring_options(parser)
     add_alarm_option(parser)
 
 
+def boundary_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`foldlab.tools.executions.ExecutionBoundary` that ``--executions`` and its options ask for
+    (None when off); a bad value is a FoldlabError naming the option."""
+    from foldlab.tools.executions import ExecutionBoundary
+
+    given = {
+        "done_at": args.done_at,
+        "dwell": args.start_dwell,
+        "threshold": args.start_threshold,
+    }
+    if not args.executions:
+        options = (("--done-at", "done_at"), ("--start-dwell", "dwell"), ("--start-threshold", "threshold"))
+        for flag, key in options:
+            if given[key] is not None:
+                raise FoldlabError(f"{flag} applies to the execution boundary: add --executions")
+        return None
+    return ExecutionBoundary(**{k: v for k, v in given.items() if v is not None})
+
+
 def run(args: argparse.Namespace) -> int:
     def go() -> int:
+        boundary = boundary_from_args(args)  # a bad option fails before anything opens
         apply_threads(args)
 
         from pathlib import Path
@@ -95,7 +157,10 @@ def run(args: argparse.Namespace) -> int:
             f"monitoring {', '.join(args.source)} as camera(s) {', '.join(session.cameras)} against "
             f"{len(session.expert_embeddings)} experts on {hardware_string(args.device)}"
             + (f"; off-track alarm at a {alarm.rate:.0%} false-alarm rate" if alarm is not None else "")
+            + ("; one execution after another (--executions)" if boundary is not None else "")
         )
+        if boundary is not None and args.quiet:  # the monitor echoes it otherwise
+            print(boundary.watch(session.estimator).describe())
         summary = monitor(
             session,
             args.source,
@@ -110,6 +175,7 @@ def run(args: argparse.Namespace) -> int:
             frame_timeout=args.frame_timeout or None,
             frame_retries=args.frame_retries,
             alarm=alarm,
+            executions=boundary,
         )
         print(summary.report())
         if json_out:
