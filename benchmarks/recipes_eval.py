@@ -9,9 +9,13 @@ For every finished trial of the sweep, its best checkpoint is scored on ``--data
 evaluation harness (the trial's own ``evaluate_args``: the quickstart's aligner, fusion and coordinate;
 no plots or probes), and the val split's validation-style ``frac_pos_closer`` (the training metric, 10 fixed
 batches at the trial's image size, no augmentation). The in-distribution figures are the sweep's own (the
-trial's ``foldlab:metrics`` and verdicts). Prints, and writes ``<sweep>/recipes.md`` and ``recipes.json``:
-per recipe, each figure's mean and sample std over the seeds. Results are cached per trial
-(``<trial>/shifted_eval/``), so a rerun after more trials finish only scores the new ones.
+trial's ``foldlab:metrics`` and verdicts). Beside the training metric, on both datasets, what it mixes
+(``foldlab.miners.base.view_metrics``): time on one camera (which each camera's alignment relies on), and
+the same instant from another camera against the same camera 3 s away (does the scene dominate the camera?).
+Several ``--sweep`` folders put their recipes side by side in one table. Prints, and writes
+``<sweep>/recipes.md`` and ``recipes.json`` (or into ``--out``): per recipe, each figure's mean and sample
+std over the seeds. Results are cached per trial (``<trial>/shifted_eval/``): a rerun after more trials
+finish only scores the new ones.
 progress.csv is read only to score. Prints the CPU model; no timing is measured.
 """
 
@@ -32,6 +36,8 @@ from coordinates_eval import _cpu  # noqa: E402
 # (label, where, key): where "in" = the sweep's test-split record, "shift" = this script's evaluation
 FIGURES = [
     ("val frac_pos_closer", "in", "val/frac_pos_closer"),
+    ("val single-view order", "in", "val/single_view_order"),
+    ("val cross-view match", "in", "val/cross_view_match"),
     ("verdicts passed", "in", "passed"),
     ("align_kendall", "in", "embedding/align_kendall"),
     ("nominal mae", "in", "nominal/mae"),
@@ -42,6 +48,8 @@ FIGURES = [
     ("tiny_shirt spearman", "in", "tiny_shirt/spearman"),
     ("band coverage nominal", "in", "band/nominal"),
     ("shifted val frac_pos_closer", "shift", "val/frac_pos_closer"),
+    ("shifted single-view order", "shift", "val/single_view_order"),
+    ("shifted cross-view match", "shift", "val/cross_view_match"),
     ("shifted verdicts passed", "shift", "passed"),
     ("shifted align_kendall", "shift", "embedding/align_kendall"),
     ("shifted nominal spearman", "shift", "nominal/spearman"),
@@ -55,21 +63,33 @@ def _best_checkpoint(trial_dir: Path) -> Path | None:
     return ckpts[-1] if ckpts else None
 
 
-def _val_frac_pos_closer(ckpt: Path, config: dict[str, Any], data: Path) -> float:
-    """The training metric on ``data``'s val split, as the trial's validation computes it."""
-    import lightning as L
+def _view_metrics(ckpt: Path, config: dict[str, Any], data: Path) -> dict[str, float]:
+    """The training metric on ``data``'s val split, as the trial's validation computes it (10 fixed
+    batches, no augmentation), with its single-view and cross-view parts (``miners.base.view_metrics``)."""
+    import torch
 
     from foldlab.data.datamodule import FoldDataModule
+    from foldlab.miners.base import pair_masks, pairwise_sq_distances, training_metrics, view_metrics
     from foldlab.models.tcn import TCNModule
 
     data_args = {k: v for k, v in (config.get("data") or {}).items() if k not in ("synthesize",)}
     data_args.update(root=str(data), augment=False)
     dm = FoldDataModule(**data_args)
-    module = TCNModule.load_from_checkpoint(str(ckpt), map_location="cpu", weights_only=False)
-    trainer = L.Trainer(accelerator="cpu", devices=1, logger=False, enable_progress_bar=False,
-                        enable_model_summary=False, enable_checkpointing=False)
-    (out,) = trainer.validate(module, datamodule=dm, verbose=False)
-    return float(out["val/frac_pos_closer"])
+    dm.setup("validate")
+    module = TCNModule.load_from_checkpoint(str(ckpt), map_location="cpu", weights_only=False).eval()
+    eps, margin = float(module.hparams.eps_seconds), float(module.hparams.margin)
+    sums: dict[str, float] = {}
+    n = 0
+    for batch in dm.val_dataloader():
+        with torch.no_grad():
+            dist = pairwise_sq_distances(module(batch["images"]))
+        pos, neg = pair_masks(batch["demo"], batch["time"], eps)
+        parts = {"frac_pos_closer": training_metrics(dist, pos, neg, margin)["frac_pos_closer"]}
+        parts.update(view_metrics(dist, batch["demo"], batch["time"], batch["camera"]))
+        for name, value in parts.items():
+            sums[name] = sums.get(name, 0.0) + float(value)
+        n += 1
+    return {f"val/{k}": v / n for k, v in sums.items()}
 
 
 def _figures_from_metrics(metrics: dict[str, Any]) -> dict[str, float]:
@@ -91,7 +111,12 @@ def _shifted(trial_dir: Path, ckpt: Path, data: Path) -> dict[str, float]:
     out = trial_dir / "shifted_eval"
     cached = out / "figures.json"
     if cached.is_file():
-        return json.loads(cached.read_text())
+        figures = json.loads(cached.read_text())
+        if "val/single_view_order" not in figures:  # cached before the metric's parts were scored
+            config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
+            figures.update(_view_metrics(ckpt, config, data))
+            cached.write_text(json.dumps(figures, indent=1))
+        return figures
     from foldlab.evaluate.harness import evaluate_checkpoint
     from foldlab.evaluate.options import EvalOptions
 
@@ -100,9 +125,20 @@ def _shifted(trial_dir: Path, ckpt: Path, data: Path) -> dict[str, float]:
     opts.update(plots=False, probe_demos=0, progress_bar=False)
     metrics = evaluate_checkpoint(ckpt, data, out, options=EvalOptions.from_mapping(opts), trust=True)
     figures = _figures_from_metrics(metrics)
-    figures["val/frac_pos_closer"] = _val_frac_pos_closer(ckpt, config, data)
+    figures.update(_view_metrics(ckpt, config, data))
     cached.write_text(json.dumps(figures, indent=1))
     return figures
+
+
+def _in_distribution_views(trial_dir: Path, ckpt: Path) -> dict[str, float]:
+    """:func:`_view_metrics` on the trial's own dataset (cached in ``<trial>/view_metrics.json``)."""
+    cached = trial_dir / "view_metrics.json"
+    if cached.is_file():
+        return json.loads(cached.read_text())
+    config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
+    views = _view_metrics(ckpt, config, Path(config["data"]["root"]))
+    cached.write_text(json.dumps(views, indent=1))
+    return views
 
 
 def _trials(sweep: Path) -> list[dict[str, Any]]:
@@ -125,26 +161,33 @@ def _trials(sweep: Path) -> list[dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sweep", type=Path, default=Path("runs/sweeps/recipes"), help="the sweep's folder")
+    ap.add_argument("--sweep", type=Path, nargs="+", default=[Path("runs/sweeps/recipes")],
+                    help="the sweep's folder; several: their recipes side by side in one table")
     ap.add_argument("--data", type=Path, required=True, help="a dataset: foldlab synth --preset shifted")
     ap.add_argument("--group", default="recipe", help="the sweep parameter that names a recipe")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where recipes.md / recipes.json go (default: the first sweep's folder)")
     args = ap.parse_args(argv)
+    out_dir = args.out or args.sweep[0]
     print(f"CPU: {_cpu()}")
-    trials = _trials(args.sweep)
+    trials = [dict(t, sweep=str(sweep)) for sweep in args.sweep for t in _trials(sweep)]
     if not trials:
-        print(f"{args.sweep}: no finished trial yet", file=sys.stderr)
+        print(f"{', '.join(map(str, args.sweep))}: no finished trial yet", file=sys.stderr)
         return 1
     for t in trials:
-        trial_dir = args.sweep / f"trial_{t['number']}"
+        trial_dir = Path(t["sweep"]) / f"trial_{t['number']}"
         ckpt = _best_checkpoint(trial_dir)
         t["shift"] = _shifted(trial_dir, ckpt, args.data) if ckpt else {}
+        if ckpt:
+            t["in"].update({k: v for k, v in _in_distribution_views(trial_dir, ckpt).items()
+                            if k != "val/frac_pos_closer"})
         print(f"trial {t['number']} {t['params']}: scored", flush=True)
     groups: dict[str, list[dict[str, Any]]] = {}
     for t in trials:
         groups.setdefault(str(t["params"].get(args.group, "-")), []).append(t)
     names = list(groups)
     lines = [
-        f"Recipes of `{args.sweep}`: mean (sample std) over seeds; seeds per recipe: "
+        f"Recipes of `{'`, `'.join(map(str, args.sweep))}`: mean (sample std) over seeds; seeds per recipe: "
         + ", ".join(f"{n} {len(groups[n])}" for n in names)
         + f". Shifted: `{args.data}`. CPU: {_cpu()}.",
         "",
@@ -167,8 +210,9 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     print(text)
-    (args.sweep / "recipes.md").write_text(text)
-    (args.sweep / "recipes.json").write_text(json.dumps({"cpu": _cpu(), "figures": table, "trials": trials},
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "recipes.md").write_text(text)
+    (out_dir / "recipes.json").write_text(json.dumps({"cpu": _cpu(), "figures": table, "trials": trials},
                                                         indent=1))
     return 0
 

@@ -391,3 +391,24 @@ def test_plugin_miner_from_a_file_trains(tmp_path) -> None:
     trainer.fit(model, loader)
     assert cls.calls >= 2 and trainer.global_step == 2
     assert any(not torch.equal(b, p) for b, p in zip(before, model.parameters(), strict=True))
+
+
+def test_view_metrics_tell_a_camera_dominated_embedding_from_a_scene_dominated_one() -> None:
+    """``view_metrics``: an embedding of time plus a large offset per camera orders time perfectly on each
+    view but matches no view to another; without the offset both are 1; a random one is at chance."""
+    from foldlab.miners.base import pairwise_sq_distances, view_metrics
+
+    demo = torch.zeros(3 * 10, dtype=torch.long)
+    time = torch.arange(10, dtype=torch.float32).repeat_interleave(3)  # 10 steps 1 s apart x 3 cameras
+    camera = torch.arange(3).repeat(10)
+    clock = torch.stack([time, torch.zeros_like(time)], 1)
+    offset = torch.stack([torch.zeros_like(time), 100.0 * camera.float()], 1)
+    dominated = view_metrics(pairwise_sq_distances(clock + offset), demo, time, camera)
+    assert float(dominated["single_view_order"]) == 1.0 and float(dominated["cross_view_match"]) == 0.0
+    shared = view_metrics(pairwise_sq_distances(clock), demo, time, camera)
+    assert float(shared["single_view_order"]) == 1.0 and float(shared["cross_view_match"]) == 1.0
+    noise = torch.randn(30, 8, generator=torch.Generator().manual_seed(0))
+    chance = view_metrics(pairwise_sq_distances(noise), demo, time, camera)["single_view_order"]
+    assert 0.35 < float(chance) < 0.65
+    one_camera = view_metrics(pairwise_sq_distances(clock[::3]), demo[::3], time[::3], camera[::3])
+    assert set(one_camera) == {"single_view_order"}  # no other view to match

@@ -18,8 +18,12 @@ Metrics every miner returns (so that they compare across miners), all over valid
 * ``frac_pos_closer``: fraction of anchors with ``d(a, p*) < min_n d(a, n)`` (0 when no anchor is valid);
 * ``num_anchors`` (valid anchors) and ``num_triplets`` (mined).
 
-A plugin miner subclasses :class:`Miner` and implements :meth:`Miner.select` (or overrides ``mine``),
-then registers itself: ``@MINERS.register(name="my_miner")``.
+:func:`view_metrics` says which part of the task fails (validation logs it): ``single_view_order``, the share
+of pairs of the anchor's own camera's frames whose distances to the anchor order as their time gaps do (time
+on one view; 0.5 is chance), and ``cross_view_match``, the share of (anchor, another camera at the same
+instant, the anchor's camera ``far`` seconds or more away) with the other camera nearer (does what the scene
+shows dominate which camera shows it?). On cameras unlike the training ones the second one fails first
+(README, "Training").
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ __all__ = [
     "pairwise_sq_distances",
     "training_metrics",
     "valid_anchors",
+    "view_metrics",
 ]
 
 TIME_TOLERANCE = 1e-4  # seconds; far below any frame period, above float32 rounding of frame / fps
@@ -101,6 +106,31 @@ def training_metrics(
         "frac_pos_closer": frac,
         "num_anchors": n_valid.float(),
     }
+
+
+def view_metrics(
+    dist: torch.Tensor,
+    demo: torch.Tensor,
+    time: torch.Tensor,
+    camera: torch.Tensor,
+    far: float = 3.0,
+) -> dict[str, torch.Tensor]:
+    """``single_view_order`` and ``cross_view_match`` (module docstring) of a batch's (B, B) squared
+    distances; ``cross_view_match`` only with two cameras or more."""
+    same = demo[:, None] == demo[None, :]
+    same_cam = same & (camera[:, None] == camera[None, :])
+    gap = (time[:, None].double() - time[None, :].double()).abs()
+    eye = torch.eye(demo.numel(), dtype=torch.bool, device=demo.device)
+    own = same_cam & ~eye
+    # (a, j, k): j nearer in time than k, both of the anchor's camera; concordant when nearer in the embedding
+    pairs = own[:, :, None] & own[:, None, :] & (gap[:, :, None] + TIME_TOLERANCE < gap[:, None, :])
+    closer = dist[:, :, None] < dist[:, None, :]
+    out = {"single_view_order": (pairs & closer).sum().float() / pairs.sum().clamp(min=1).float()}
+    other = same & ~same_cam & (gap <= TIME_TOLERANCE)
+    if bool(other.any()):
+        triplets = other[:, :, None] & (same_cam & (gap >= far))[:, None, :]
+        out["cross_view_match"] = (triplets & closer).sum().float() / triplets.sum().clamp(min=1).float()
+    return out
 
 
 def _check_inputs(

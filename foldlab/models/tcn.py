@@ -20,7 +20,7 @@ from lightning.pytorch.utilities import rank_zero_warn
 from torch import nn
 
 from foldlab.errors import FoldlabError
-from foldlab.miners.base import Miner, Triplets
+from foldlab.miners.base import Miner, Triplets, pairwise_sq_distances, view_metrics
 from foldlab.models.head import EmbeddingHead
 from foldlab.models.losses import LossTerms, weighted_triplet_margin_loss
 from foldlab.registry import BACKBONES, MINERS, BackboneSpec, MinerSpec
@@ -250,6 +250,11 @@ class TCNModule(L.LightningModule):
             logs[f"{stage}/tcc_loss"] = tcc.detach()
             loss = loss + tcc
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
+        if not train:  # which part fails: time on one view, or matching views (miners.base.view_metrics)
+            parts = view_metrics(
+                pairwise_sq_distances(embeddings), batch["demo"], batch["time"], batch["camera"]
+            )
+            logs.update({f"{stage}/{k}": v.float() for k, v in parts.items()})
         for key, value in logs.items():
             self.log(
                 key, value, prog_bar=key.endswith(("/loss", "/frac_pos_closer")), on_step=train,
