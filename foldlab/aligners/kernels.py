@@ -438,6 +438,23 @@ def dtw_select_end(g, n, pattern, open_end):
     return arg
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _step_back(code, i, j):
+    """One backtracking step, the direction decode shared by every canonical-DTW backtrack: the cell
+    before (i, j) on the path, given the direction ``code`` that reached (i, j); ``(i', j', True)``, or
+    ``(i, j, False)`` where the path starts (``START``) or the cell was unreachable (``NONE``). Inlined
+    into each backtrack's loop (numba IR inlining), so it costs no call."""
+    if code == DIAG:
+        return i - 1, j - 1, True
+    if code == HORIZ:
+        return i, j - 1, True
+    if code == VERT:
+        return i - 1, j, True
+    if code == SKIP:
+        return i - 1, j - 2, True
+    return i, j, False
+
+
 @njit(cache=True, nogil=True)
 def _dtw_backtrack(dirs, i, j, path):
     """Fill ``path`` (K_max, 2) from its end with the cells leading to (i, j); return the first used row."""
@@ -445,18 +462,8 @@ def _dtw_backtrack(dirs, i, j, path):
     path[k, 0] = i
     path[k, 1] = j
     while True:
-        code = dirs[i, j]
-        if code == DIAG:
-            i -= 1
-            j -= 1
-        elif code == HORIZ:
-            j -= 1
-        elif code == VERT:
-            i -= 1
-        elif code == SKIP:
-            i -= 1
-            j -= 2
-        else:
+        i, j, moved = _step_back(dirs[i, j], i, j)
+        if not moved:
             break
         k -= 1
         path[k, 0] = i
@@ -579,7 +586,8 @@ def _blas_cost_block(x, xsq, yb, ysq, tau, tile, cs):
 @njit(cache=True, nogil=True)
 def _wave_backtrack(ds, rb, cb, n, i, j, path):
     """``_dtw_backtrack`` from cell (i, j) over the blocks' skewed directions ``ds`` (row block, column
-    block, flat), blocks of ``rb`` x ``cb`` cells, ``n`` query frames."""
+    block, flat), blocks of ``rb`` x ``cb`` cells, ``n`` query frames: only the lookup of a cell's
+    direction differs; the step is the same :func:`_step_back`."""
     k = path.shape[0] - 1
     path[k, 0] = i
     path[k, 1] = j
@@ -588,15 +596,8 @@ def _wave_backtrack(ds, rb, cb, n, i, j, path):
         bc = j // cb
         nr = min(rb, n - br * rb)
         r = i - br * rb
-        code = ds[br, bc, (r + j - bc * cb) * lane_stride(nr) + r]
-        if code == DIAG:
-            i -= 1
-            j -= 1
-        elif code == HORIZ:
-            j -= 1
-        elif code == VERT:
-            i -= 1
-        else:
+        i, j, moved = _step_back(ds[br, bc, (r + j - bc * cb) * lane_stride(nr) + r], i, j)
+        if not moved:
             break
         k -= 1
         path[k, 0] = i
