@@ -12,7 +12,7 @@ Threads: offline batches (``align_many``) run pairs on numba's threads (``NUMBA_
 ``numba.set_num_threads``); streaming steps are serial by design.
 """
 
-from foldlab.aligners.base import Aligner, Alignment, OnlineAligner, PrefixOnlineAligner
+from foldlab.aligners.base import Aligner, Alignment, OnlineAligner, PrefixOnlineAligner, SlowStreamingWarning
 from foldlab.aligners.dtw import DTW, DTWOnline, OpenEndDTW
 from foldlab.aligners.progress_dtw import ProgressDTW, ProgressDTWOnline
 
@@ -26,4 +26,5 @@ __all__ = [
     "PrefixOnlineAligner",
     "ProgressDTW",
     "ProgressDTWOnline",
+    "SlowStreamingWarning",
 ]

@@ -1,8 +1,9 @@
 """The aligner interface: ``Aligner`` (offline and batch), ``OnlineAligner`` (streaming), ``Alignment``.
 
 A plugin aligner subclasses ``Aligner`` and implements ``align`` only; ``align_many`` (a loop) and
-``online`` (re-aligning the prefix seen so far at every frame) then work unchanged, just slower than
-the built-ins, which override both with numba kernels (see ``plugins/band_dtw.py``).
+``online`` (re-aligning the prefix seen so far at every frame: ``PrefixOnlineAligner``, whose cost per
+frame grows with the frames seen) then work unchanged, just slower than the built-ins, which override
+both with numba kernels (see ``plugins/band_dtw.py``).
 
 Conventions: a query is an (N, d) float array (the demo being monitored), an expert an (M, d) float
 array (a reference demo). The local cost is the Euclidean distance between frames. ``Alignment.cost``
@@ -19,6 +20,8 @@ from __future__ import annotations
 
 import abc
 import itertools
+import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -34,6 +37,7 @@ __all__ = [
     "PackedOnlineAligner",
     "PairBatch",
     "PrefixOnlineAligner",
+    "SlowStreamingWarning",
     "as_sequence",
     "as_sequences",
     "pack_pairs",
@@ -304,8 +308,11 @@ class Aligner(abc.ABC):
         ]
 
     def online(self, experts: Sequence[np.ndarray]) -> OnlineAligner:
-        """A streaming aligner against ``experts``. The default re-aligns the whole prefix at each frame
-        (quadratic in the query length): correct for any ``align`` that has an open end."""
+        """A streaming aligner against ``experts``. The default, :class:`PrefixOnlineAligner`, re-aligns
+        the whole prefix at each frame: exact for any ``align`` that has an open end, but frame ``t``
+        costs ``O(t)`` (a stream of ``T`` frames ``O(T^2)``). Override this to stream in constant time
+        per frame (as ``ProgressDTW.online`` does), or to return ``PrefixOnlineAligner(self, experts,
+        window=..., every=...)`` with a bounded cost."""
         return PrefixOnlineAligner(self, experts)
 
     def __repr__(self) -> str:
@@ -313,30 +320,128 @@ class Aligner(abc.ABC):
         return f"{type(self).__name__}({args})"
 
 
-class PrefixOnlineAligner(OnlineAligner):
-    """The generic streaming fallback: aligns the prefix seen so far to every expert at each step."""
+class SlowStreamingWarning(UserWarning):
+    """An aligner without an online aligner of its own is being streamed by re-aligning its prefix at
+    every frame (:class:`PrefixOnlineAligner`), so each frame costs more than the last."""
 
-    def __init__(self, aligner: Aligner, experts: Sequence[np.ndarray]) -> None:
+
+#: aligner classes (module.qualname) already warned about in this process: the warning is once per class
+_WARNED_SLOW: set[str] = set()
+
+
+class PrefixOnlineAligner(OnlineAligner):
+    """The generic streaming fallback for an aligner that implements ``align`` only: at every step it
+    aligns the frames seen so far to every expert and reports where each alignment ends and its cost.
+
+    By default this is exact (``step`` after frames ``x[0..t]`` returns what ``align(x[: t + 1], e)``
+    returns, for any aligner with an open end), but frame ``t`` re-aligns ``t + 1`` frames, so the cost
+    per frame grows linearly with the stream (measured with a numba ``align``, 5 experts of 300 frames of
+    32-d: 0.7 ms per frame at 100 frames, 4.8 ms at 1000, 16.6 ms at 3000). Once an exact stream reaches
+    ``warn_at`` frames, a :class:`SlowStreamingWarning` names the aligner, the time that frame took and
+    how to give the aligner its own online aligner (once per aligner class and process).
+
+    Two opt-in bounds, for aligners that cannot (yet) stream incrementally; they compose:
+
+    Args:
+        aligner: any object with ``align(query, expert) -> Alignment`` (open end, for exactness).
+        experts: the (M_e, d) expert sequences.
+        window: align only the last ``window`` frames (``None``: all of them, exact). The cost per frame
+            is then bounded (constant once ``t >= window``). **An approximation**: the window's first
+            frame is aligned as if it were the stream's first, and the reported cost is the window's. It
+            equals the exact result while ``t <= window``, and suits aligners with an open beginning
+            (``progress_dtw(open_begin=True)``, subsequence DTW); an aligner that must start at the
+            expert's first frame is pulled back to it once the stream outgrows the window.
+        every: re-align only every ``every``-th frame (frames 0, k, 2k, ... since the last reset) and
+            report that alignment unchanged on the frames in between: ``every`` times less work, each
+            reported alignment exact for the prefix it covers but up to ``every - 1`` frames stale.
+            The cost of a re-aligned frame still grows with ``t`` unless ``window`` is set too.
+        warn_at: the frame count at which an exact stream (no ``window``, ``every == 1``) warns; ``None``:
+            never.
+    """
+
+    def __init__(
+        self,
+        aligner: Aligner,
+        experts: Sequence[np.ndarray],
+        *,
+        window: int | None = None,
+        every: int = 1,
+        warn_at: int | None = 500,
+    ) -> None:
+        if window is not None and (int(window) != window or window < 1):
+            raise FoldlabError(f"window: expected an integer >= 1 (query frames) or None; got {window!r}")
+        if int(every) != every or every < 1:
+            raise FoldlabError(f"every: expected an integer >= 1 (re-align every k-th frame); got {every!r}")
+        if warn_at is not None and (int(warn_at) != warn_at or warn_at < 1):
+            raise FoldlabError(f"warn_at: expected an integer >= 1 (frames) or None; got {warn_at!r}")
         self.aligner = aligner
         self.experts = as_sequences(experts, "experts")
         self.n_experts = len(self.experts)
         self.dim = self.experts[0].shape[1]
-        self._frames: list[np.ndarray] = []
+        self.window = None if window is None else int(window)
+        self.every = int(every)
+        self.warn_at = None if warn_at is None else int(warn_at)
+        self.reset()
 
     @property
     def t(self) -> int:
-        return len(self._frames)
+        return self._t
 
     def reset(self) -> None:
-        self._frames = []
+        # The frames kept are self._buf[self._lo:self._hi]. A full buffer is replaced, never overwritten,
+        # so a query handed to ``align`` keeps its values even if the aligner holds on to it.
+        self._buf = np.empty((0, self.dim), dtype=np.float64)
+        self._lo = self._hi = 0
+        self._t = 0
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _append(self, x: np.ndarray) -> None:
+        if self._hi == self._buf.shape[0]:
+            lo = self._lo if self.window is None else max(self._lo, self._hi - self.window + 1)
+            keep = self._buf[lo : self._hi]
+            buf = np.empty((max(64, 2 * (len(keep) + 1)), self.dim), dtype=np.float64)
+            buf[: len(keep)] = keep
+            self._buf, self._lo, self._hi = buf, 0, len(keep)
+        self._buf[self._hi] = x
+        self._hi += 1
+        if self.window is not None and self._hi - self._lo > self.window:
+            self._lo += 1
 
     def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        self._frames.append(self._check_frame(frame).astype(np.float64))
-        prefix = np.stack(self._frames)
+        x = self._check_frame(frame)
+        self._append(x)
+        self._t += 1
+        if self._last is not None and (self._t - 1) % self.every != 0:
+            return self._last[0].copy(), self._last[1].copy()
+        t0 = time.perf_counter()
+        prefix = self._buf[self._lo : self._hi]
         alignments = [self.aligner.align(prefix, e) for e in self.experts]
-        return (
+        self._last = (
             np.array([a.end for a in alignments], dtype=np.int64),
             np.array([a.cost for a in alignments], dtype=np.float64),
+        )
+        if self._t == self.warn_at and self.window is None and self.every == 1:
+            self._warn_slow(time.perf_counter() - t0)
+        return self._last[0].copy(), self._last[1].copy()
+
+    def _warn_slow(self, seconds: float) -> None:
+        cls = type(self.aligner)
+        key = f"{cls.__module__}.{cls.__qualname__}"
+        if key in _WARNED_SLOW:
+            return
+        _WARNED_SLOW.add(key)
+        warnings.warn(
+            f"aligner {cls.__qualname__} ({cls.__module__}) has no online aligner of its own, so it is "
+            f"streamed by re-aligning the whole prefix at every frame: frame {self._t} took "
+            f"{seconds * 1e3:.1f} ms against {self.n_experts} expert(s), and each frame costs in "
+            f"proportion to the frames seen (about {3 * seconds * 1e3:.0f} ms at {3 * self._t} frames). "
+            f"To stream in constant time per frame, override {cls.__qualname__}.online(experts) to return "
+            "an OnlineAligner that keeps the recursion's last row between frames (as "
+            "foldlab.aligners.progress_dtw.ProgressDTWOnline does); or bound the cost with "
+            "PrefixOnlineAligner(aligner, experts, window=W) (an approximation) or every=k. "
+            "See README 'Plugins'.",
+            SlowStreamingWarning,
+            stacklevel=3,
         )
 
 
