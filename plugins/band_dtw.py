@@ -14,9 +14,12 @@ How to write an aligner plugin (this file is a complete one):
    ``ProgressEstimator(experts, aligner="band_dtw")`` uses it with no other change.
 
 What you get for free: ``Aligner.align_many`` loops over ``align``, and ``Aligner.online`` streams by
-re-aligning the prefix seen so far at each frame — correct for an open-end aligner such as this one,
-but quadratic in the stream's length. Override ``online`` (see ``foldlab.aligners.progress_dtw``) when
-a plugin must stream fast; override ``align_many`` to run pairs in parallel.
+re-aligning the prefix seen so far at each frame (``PrefixOnlineAligner``) — exact for an open-end aligner
+such as this one, but each frame costs more than the last (a ``SlowStreamingWarning`` says so once, at frame
+500). Override ``online`` to return ``PrefixOnlineAligner(self, experts, window=W)`` (the last W frames only)
+or ``every=k`` (re-align every k-th frame) to bound it, or your own ``OnlineAligner`` (see
+``foldlab.aligners.progress_dtw``) when a plugin must stream fast; override ``align_many`` to run pairs in
+parallel.
 
 Writing the kernel: reuse ``foldlab.aligners.kernels`` (here: the Euclidean local-cost matrix, which
 wants the expert transposed to (d, M)), and write the dynamic programme as a plain ``@njit(cache=True)``
