@@ -8,8 +8,8 @@
 # it learns the training look slower (val frac_pos_closer 0.47 vs 0.87 after 800 steps) and counts time worse
 # there (nominal mae 0.09 vs 0.03). Give it more steps if the budget allows: at --trainer.max_steps 1600
 # (sweep/camera_long) val 0.69, nominal mae 0.049, the fake fold still 0.05, 5.5 shifted verdicts. A compromise
-# (README "Training", fifth round): `--data.augment '{..., camera_share: 0.25}'` changes a quarter of the
-# sequences: val 0.80, nominal mae 0.036, shifted nominal spearman 0.90 in all 3 seeds, 2.7 shifted verdicts.
+# (README "Training", fifth round): a quarter of the sequences changed, `--data.augment '{crop_scale: [1.0, 1.0],
+# rot90: true, gain: 0.15, noise: 0.03, camera_share: 0.25}'`: val 0.80, nominal mae 0.036, shifted nominal spearman 0.90 in all 3 seeds, 2.7 shifted verdicts.
 model:
   backbone: {name: small_cnn, reduction: 4, width: 24, standardize: true}
 data:
