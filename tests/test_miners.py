@@ -412,3 +412,18 @@ def test_view_metrics_tell_a_camera_dominated_embedding_from_a_scene_dominated_o
     assert 0.35 < float(chance) < 0.65
     one_camera = view_metrics(pairwise_sq_distances(clock[::3]), demo[::3], time[::3], camera[::3])
     assert set(one_camera) == {"single_view_order"}  # no other view to match
+
+
+def test_view_metrics_of_a_large_batch_are_computed_demo_by_demo() -> None:
+    """A GPU-sized batch (64 demos x 8 steps x 3 cameras = 1,536 images): a whole-batch (B, B, B) tensor would
+    take gigabytes; demo by demo it is 64 small ones. A clock with noise orders most pairs and matches most
+    views."""
+    from foldlab.miners.base import pairwise_sq_distances, view_metrics
+
+    g = torch.Generator().manual_seed(1)
+    demo = torch.arange(64).repeat_interleave(24)
+    time = torch.arange(8, dtype=torch.float32).repeat_interleave(3).repeat(64)
+    camera = torch.arange(3).repeat(8 * 64)
+    emb = torch.randn(demo.numel(), 4, generator=g) + time[:, None]
+    got = view_metrics(pairwise_sq_distances(emb), demo, time, camera)
+    assert 0.8 < float(got["single_view_order"]) < 1.0 and 0.8 < float(got["cross_view_match"]) < 1.0

@@ -116,20 +116,25 @@ def view_metrics(
     far: float = 3.0,
 ) -> dict[str, torch.Tensor]:
     """``single_view_order`` and ``cross_view_match`` (module docstring) of a batch's (B, B) squared
-    distances; ``cross_view_match`` only with two cameras or more."""
-    same = demo[:, None] == demo[None, :]
-    same_cam = same & (camera[:, None] == camera[None, :])
-    gap = (time[:, None].double() - time[None, :].double()).abs()
-    eye = torch.eye(demo.numel(), dtype=torch.bool, device=demo.device)
-    own = same_cam & ~eye
-    # (a, j, k): j nearer in time than k, both of the anchor's camera; concordant when nearer in the embedding
-    pairs = own[:, :, None] & own[:, None, :] & (gap[:, :, None] + TIME_TOLERANCE < gap[:, None, :])
-    closer = dist[:, :, None] < dist[:, None, :]
-    out = {"single_view_order": (pairs & closer).sum().float() / pairs.sum().clamp(min=1).float()}
-    other = same & ~same_cam & (gap <= TIME_TOLERANCE)
-    if bool(other.any()):
+    distances; ``cross_view_match`` only with two cameras or more. Every pair and triplet lies within one
+    demo, so the work is done demo by demo: memory grows with a demo's frames cubed, not the batch's."""
+    counts = torch.zeros(4, dtype=torch.float64)  # concordant pairs, pairs, matched triplets, triplets
+    for d in torch.unique(demo).tolist():
+        idx = (demo == d).nonzero(as_tuple=True)[0]
+        dd, t, cam = dist[idx][:, idx], time[idx].double(), camera[idx]
+        same_cam = cam[:, None] == cam[None, :]
+        gap = (t[:, None] - t[None, :]).abs()
+        own = same_cam & ~torch.eye(idx.numel(), dtype=torch.bool, device=dist.device)
+        closer = dd[:, :, None] < dd[:, None, :]
+        # (a, j, k): j nearer in time than k, both of a's camera; concordant when nearer in the embedding
+        pairs = own[:, :, None] & own[:, None, :] & (gap[:, :, None] + TIME_TOLERANCE < gap[:, None, :])
+        other = ~same_cam & (gap <= TIME_TOLERANCE)
         triplets = other[:, :, None] & (same_cam & (gap >= far))[:, None, :]
-        out["cross_view_match"] = (triplets & closer).sum().float() / triplets.sum().clamp(min=1).float()
+        found = [(pairs & closer).sum(), pairs.sum(), (triplets & closer).sum(), triplets.sum()]
+        counts += torch.stack(found).cpu().double()
+    out = {"single_view_order": (counts[0] / counts[1].clamp(min=1)).float().to(dist.device)}
+    if bool((camera[:, None] != camera[None, :]).any()):
+        out["cross_view_match"] = (counts[2] / counts[3].clamp(min=1)).float().to(dist.device)
     return out
 
 
