@@ -138,3 +138,20 @@ def test_camera_curriculum_turns_no_sequence_before_its_ramp_then_a_rising_share
 def test_camera_curriculum_bad_options_say_what_is_accepted(option: dict, match: str) -> None:
     with pytest.raises(FoldlabError, match=match):
         Augment(8, rot90=True, **option)
+
+
+def test_perspective_warps_a_sequence_alike_and_fills_with_its_mean_colour() -> None:
+    """``perspective`` (another camera placement): one homography per sequence, every frame warped alike, the
+    uncovered border filled with the sequence's mean colour rather than black; off by default."""
+    plain = dict(brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1))
+    seq = torch.rand(1, 3, 32, 32, generator=torch.Generator().manual_seed(0)).repeat(5, 1, 1, 1)
+    torch.testing.assert_close(Augment(32, **plain)(seq.clone()), seq)
+    torch.manual_seed(4)
+    out = Augment(32, **plain, perspective=0.6)(seq.clone())
+    assert not torch.equal(out, seq)
+    torch.testing.assert_close(out, out[:1].expand_as(out))  # the same warp for every frame
+    corners = out[0, :, [0, 0, -1, -1], [0, -1, 0, -1]]  # (3, 4): at 0.6 some corner is uncovered
+    mean = seq.mean(dim=(0, 2, 3))[:, None]
+    assert bool(((corners - mean).abs() < 1e-4).all(0).any())
+    with pytest.raises(FoldlabError, match="perspective"):
+        Augment(32, perspective=1.5)

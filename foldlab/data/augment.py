@@ -16,7 +16,9 @@ be mounted any way round over a table; ``rot90: demo`` turns all cameras of a de
 cross-view positives of a triplet keep one orientation and only demos differ), ``gain`` multiplies each
 colour channel by its own factor (white balance, coloured light), ``grayscale`` drops colour from a share of
 the sequences, and ``noise`` adds sensor noise of a random strength (drawn per sequence, fresh in every
-frame, as a sensor's is).
+frame, as a sensor's is), and ``perspective`` warps a sequence as a camera placed elsewhere would see the
+table (a random homography moving each corner by up to that fraction of half the side; the uncovered border
+takes the sequence's mean colour, as more table would, rather than black).
 
 A **camera curriculum** (``camera_ramp``, ``camera_share``) gives the camera changes to only a share of the
 sequences, rising linearly over training: the network first learns time on the cameras as they are, then the
@@ -101,8 +103,10 @@ class Augment:
         grayscale: probability that a sequence loses its colour.
         noise: the largest standard deviation of Gaussian pixel noise (a sequence draws its own in
             ``[0, noise]``; 0: off).
+        perspective: the largest corner displacement of a random perspective warp, as a fraction of half the
+            side (``RandomPerspective``'s ``distortion_scale``; 0: off).
         camera_share: the share of sequences (of demos with ``rot90: demo``) that get the camera changes
-            (rot90, gain, grayscale, noise); 1 (the default): all of them.
+            (perspective, rot90, gain, grayscale, noise); 1 (the default): all of them.
         camera_ramp: ``(start, end)`` training batches: the share is 0 before ``start`` and rises linearly
             to ``camera_share`` at ``end`` (``None``, the default: ``camera_share`` from the first batch).
     """
@@ -125,10 +129,12 @@ class Augment:
         gain: float = 0.0,
         grayscale: float = 0.0,
         noise: float = 0.0,
+        perspective: float = 0.0,
         camera_share: float = 1.0,
         camera_ramp: tuple[int, int] | None = None,
     ) -> None:
-        for name, value in (("gain", gain), ("grayscale", grayscale), ("noise", noise)):
+        for name, value in (("gain", gain), ("grayscale", grayscale), ("noise", noise),
+                            ("perspective", perspective)):
             if not 0.0 <= float(value) < 1.0:
                 raise FoldlabError(f"Augment: {name}={value!r} must be a number in [0, 1)")
         if rot90 not in (False, True, "camera", "demo"):
@@ -136,6 +142,7 @@ class Augment:
         self.rot90: str | None = "camera" if rot90 is True else rot90 or None
         self.gain = float(gain)
         self.grayscale, self.noise = float(grayscale), float(noise)
+        self.perspective = float(perspective)
         if not 0.0 <= float(camera_share) <= 1.0:
             raise FoldlabError(f"Augment: camera_share={camera_share!r} must be a share in [0, 1]")
         if camera_ramp is not None:
@@ -187,7 +194,7 @@ class Augment:
 
     @property
     def _has_camera(self) -> bool:
-        return bool(self.rot90 or self.gain or self.grayscale or self.noise)
+        return bool(self.rot90 or self.gain or self.grayscale or self.noise or self.perspective)
 
     def camera_share_at(self, step: int) -> float:
         """The share of sequences that get the camera changes at training batch ``step``."""
@@ -204,6 +211,11 @@ class Augment:
 
     def _camera(self, images: torch.Tensor, turn: tuple[int, bool] | None = None) -> torch.Tensor:
         """The optional camera changes, one draw for the whole sequence (noise: fresh per pixel)."""
+        if self.perspective:
+            h, w = images.shape[-2:]
+            start, end = v2.RandomPerspective.get_params(w, h, self.perspective)
+            fill = images.mean(dim=(0, 2, 3)).tolist()
+            images = v2.functional.perspective(images, start, end, fill=fill)
         if self.rot90:
             k, mirror = turn or self._draw_turn()
             images = torch.rot90(images, k, dims=(2, 3))
@@ -269,7 +281,7 @@ class Augment:
         erase = f", erase={self.erase}, erase_scale={self.erase_scale}" if self.erase > 0 else ""
         camera = ", ".join(
             f"{k}={v}" for k, v in (("rot90", self.rot90), ("gain", self.gain), ("grayscale", self.grayscale),
-                                     ("noise", self.noise)) if v
+                                     ("noise", self.noise), ("perspective", self.perspective)) if v
         )
         if camera and (self.camera_ramp is not None or self.camera_share < 1.0):
             camera += f", camera_share={self.camera_share}, camera_ramp={self.camera_ramp}"
