@@ -12,7 +12,8 @@ batches at the trial's image size, no augmentation). The in-distribution figures
 trial's ``foldlab:metrics`` and verdicts). Beside the training metric, on both datasets, what it mixes
 (``foldlab.miners.base.view_metrics``): time on one camera (which each camera's alignment relies on), and
 the same instant from another camera against the same camera 3 s away (does the scene dominate the camera?).
-Several ``--sweep`` folders put their recipes side by side in one table. Prints, and writes
+Several ``--sweep`` folders put their recipes side by side in one table; ``--camera-fusion`` re-scores both
+sets with another multi-camera fusion. Prints, and writes
 ``<sweep>/recipes.md`` and ``recipes.json`` (or into ``--out``): per recipe, each figure's mean and sample
 std over the seeds. Results are cached per trial (``<trial>/shifted_eval/``): a rerun after more trials
 finish only scores the new ones.
@@ -107,26 +108,34 @@ def _figures_from_metrics(metrics: dict[str, Any]) -> dict[str, float]:
     return values
 
 
-def _shifted(trial_dir: Path, ckpt: Path, data: Path) -> dict[str, float]:
-    out = trial_dir / "shifted_eval"
+def _score(trial_dir: Path, ckpt: Path, data: Path, out: Path, cameras: str | None) -> dict[str, float]:
+    """The test split of ``data`` scored with the trial's own ``evaluate_args`` (``cameras`` replacing its
+    multi-camera fusion), no plots or probes; cached in ``out/figures.json``."""
     cached = out / "figures.json"
     if cached.is_file():
-        figures = json.loads(cached.read_text())
-        if "val/single_view_order" not in figures:  # cached before the metric's parts were scored
-            config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
-            figures.update(_view_metrics(ckpt, config, data))
-            cached.write_text(json.dumps(figures, indent=1))
-        return figures
+        return json.loads(cached.read_text())
     from foldlab.evaluate.harness import evaluate_checkpoint
     from foldlab.evaluate.options import EvalOptions
 
     config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
     opts = dict(config.get("evaluate_args") or {})
     opts.update(plots=False, probe_demos=0, progress_bar=False)
+    if cameras:
+        opts["cameras"] = cameras
     metrics = evaluate_checkpoint(ckpt, data, out, options=EvalOptions.from_mapping(opts), trust=True)
     figures = _figures_from_metrics(metrics)
-    figures.update(_view_metrics(ckpt, config, data))
     cached.write_text(json.dumps(figures, indent=1))
+    return figures
+
+
+def _shifted(trial_dir: Path, ckpt: Path, data: Path, cameras: str | None = None) -> dict[str, float]:
+    """:func:`_score` on the shifted set, with :func:`_view_metrics` on its val split."""
+    out = trial_dir / ("shifted_eval" if not cameras else f"shifted_eval_{cameras}")
+    figures = _score(trial_dir, ckpt, data, out, cameras)
+    if "val/single_view_order" not in figures:  # scored now, or cached before the metric's parts existed
+        config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
+        figures.update(_view_metrics(ckpt, config, data))
+        (out / "figures.json").write_text(json.dumps(figures, indent=1))
     return figures
 
 
@@ -165,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="the sweep's folder; several: their recipes side by side in one table")
     ap.add_argument("--data", type=Path, required=True, help="a dataset: foldlab synth --preset shifted")
     ap.add_argument("--group", default="recipe", help="the sweep parameter that names a recipe")
+    ap.add_argument("--camera-fusion", default=None, metavar="NAME",
+                    help="score both sets with this multi-camera fusion (mean, concat, per_camera) instead "
+                    "of the trials' own (the in-distribution figures are then re-scored too)")
     ap.add_argument("--out", type=Path, default=None,
                     help="where recipes.md / recipes.json go (default: the first sweep's folder)")
     args = ap.parse_args(argv)
@@ -177,7 +189,12 @@ def main(argv: list[str] | None = None) -> int:
     for t in trials:
         trial_dir = Path(t["sweep"]) / f"trial_{t['number']}"
         ckpt = _best_checkpoint(trial_dir)
-        t["shift"] = _shifted(trial_dir, ckpt, args.data) if ckpt else {}
+        t["shift"] = _shifted(trial_dir, ckpt, args.data, args.camera_fusion) if ckpt else {}
+        if ckpt and args.camera_fusion:  # the sweep scored the test split with the trial's own fusion
+            config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
+            rescored = _score(trial_dir, ckpt, Path(config["data"]["root"]),
+                              trial_dir / f"evaluation_test_{args.camera_fusion}", args.camera_fusion)
+            t["in"].update(rescored)
         if ckpt:
             t["in"].update({k: v for k, v in _in_distribution_views(trial_dir, ckpt).items()
                             if k != "val/frac_pos_closer"})
@@ -186,10 +203,11 @@ def main(argv: list[str] | None = None) -> int:
     for t in trials:
         groups.setdefault(str(t["params"].get(args.group, "-")), []).append(t)
     names = list(groups)
+    fusion = args.camera_fusion or "each trial's own"
     lines = [
         f"Recipes of `{'`, `'.join(map(str, args.sweep))}`: mean (sample std) over seeds; seeds per recipe: "
         + ", ".join(f"{n} {len(groups[n])}" for n in names)
-        + f". Shifted: `{args.data}`. CPU: {_cpu()}.",
+        + f". Shifted: `{args.data}`. Camera fusion: {fusion}. CPU: {_cpu()}.",
         "",
         "| figure | " + " | ".join(names) + " |",
         "|---|" + "---|" * len(names),
