@@ -10,6 +10,7 @@ evaluate_args:
   aligner: {name: progress_dtw, max_step: 10}   # §5.3: steps of up to 10 frames (~1 s), open end, expert may go back
   fusion: {name: paper}                          # §4.3: reciprocal-cost weights, MAD outlier rejection
   coordinate: time                               # §4.3: expert frame j is progress j / (M - 1)
+  cameras: mean                                  # silent on several cameras: their embeddings averaged
 trainer:
   accelerator: auto
   devices: auto

@@ -8,7 +8,8 @@
       embedder.onnx   the embedding network: float32 (B, 3, S, S) in [0, 1] -> (B, d)   (or embedder.pt,
                       a TorchScript file, with --format torchscript; that one needs torch to run)
       experts.npz     expert_<k>: (V, M_k, d) float32 embeddings; coordinate_<k>: (M_k,) float64, the
-                      expert's progress coordinate (what frame j of expert k means as progress)
+                      expert's progress coordinate (what frame j of expert k means as progress), or
+                      (V, M_k): one per camera (``per_camera`` with a coordinate read from each camera)
 
 The bundle carries the experts' *coordinates*, not only the name of the rule that made them, so that a
 bundle gives the same progress whatever later foldlab versions do to that rule.
@@ -224,7 +225,7 @@ class Bundle:
     manifest: dict[str, Any]
     embedder: BundleEmbedder
     experts: list[np.ndarray]  # (V, M_k, d) float32 each
-    coordinates: list[np.ndarray]  # (M_k,) float64 each
+    coordinates: list[np.ndarray]  # (M_k,) float64 each, or (V, M_k): one per camera
     expert_ids: list[str]
 
     @property
@@ -244,13 +245,17 @@ class Bundle:
         experts = (
             self.experts if camera_positions is None else [e[list(camera_positions)] for e in self.experts]
         )
+        coordinates = [  # a per-camera coordinate has one row per camera: keep the chosen cameras' rows
+            c[list(camera_positions)] if c.ndim == 2 and camera_positions is not None else c
+            for c in self.coordinates
+        ]
         opts = self.options
         return ProgressEstimator(
             experts,
             aligner=opts["aligner"],
             fusion=opts["fusion"],
             cameras=opts["cameras"],
-            coordinate=list(self.coordinates),
+            coordinate=coordinates,
             band=opts.get("band", "mad"),  # a bundle written before the calibrated band: the band it had
         )
 

@@ -84,11 +84,6 @@ def export_session(session: Any, out: str | Path, fmt: str = "onnx") -> Path:
     if fmt not in FORMATS:
         raise FoldlabError(f"--format {fmt!r} is not known; accepted: {', '.join(FORMATS)}")
     embedder, estimator = session.embedder, session.estimator
-    if estimator.n_channels != 1 and estimator.coordinate not in ("time", "labels"):
-        raise FoldlabError(
-            f"cameras {estimator.cameras.name!r} with coordinate {estimator.coordinate!r} gives each camera "
-            "its own coordinate, which a bundle does not store; export with --camera-fusion mean or concat"
-        )
     out = Path(out).expanduser()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
@@ -100,7 +95,9 @@ def export_session(session: Any, out: str | Path, fmt: str = "onnx") -> Path:
         for k, expert in enumerate(estimator.experts):
             # estimator.experts are the float32 embeddings widened to float64: narrowing back is exact.
             arrays[f"expert_{k}"] = expert.astype(np.float32)
-            arrays[f"coordinate_{k}"] = np.asarray(estimator.coordinates[0][k], dtype=np.float64)
+            rows = np.stack([chan[k] for chan in estimator.coordinates]).astype(np.float64)
+            # one row when every channel agrees (time, labels, one channel), else one per channel (camera)
+            arrays[f"coordinate_{k}"] = rows[0] if (rows == rows[0]).all() else rows
         np.savez(tmp / EXPERTS_FILE, **arrays)
         options = session.options
         info = embedder.info

@@ -96,7 +96,8 @@ class ProgressEstimator:
         aligner: an ``ALIGNERS`` name, a spec dict (``{"name": "progress_dtw", "max_step": 3}``) or an
             aligner instance.
         fusion: a ``FUSIONS`` name, spec dict or instance (``ExpertFusion``).
-        cameras: ``mean``, ``concat``, ``per_camera`` or a ``CameraFusion`` instance.
+        cameras: ``mean``, ``concat``, ``per_camera`` or a ``CameraFusion`` instance (``mean`` here; the
+            sessions of every command and of ``foldlab.load`` default to ``per_camera``, README "Training").
         coordinate: ``time``, ``arc_length``, ``consensus``, or a list of (M_e,) arrays.
         mode: default readout of ``score`` (``path`` or ``causal``; see the module docstring).
         band_level: nominal level of the per-frame confidence band of ``score_details`` (default 0.9).
@@ -201,21 +202,25 @@ class ProgressEstimator:
 
     # -- coordinates ----------------------------------------------------------------------------
     def _coordinates(self, coordinate: str | Sequence[np.ndarray]) -> list[list[np.ndarray]]:
+        """coordinates[k][e]: (M_e,). Given arrays are (M_e,) per expert, shared by the channels, or
+        (channels, M_e): each channel's own (a bundle of a per-camera coordinate stores them so)."""
         lengths = [e.shape[1] for e in self.experts]
         if not isinstance(coordinate, str):
             labels = list(coordinate)
             if len(labels) != len(self.experts):
                 raise FoldlabError(f"coordinate: {len(labels)} label arrays for {len(self.experts)} experts")
-            out = []
+            out: list[list[np.ndarray]] = [[] for _ in range(self.n_channels)]
             for i, (lab, m) in enumerate(zip(labels, lengths, strict=True)):
                 lab = np.asarray(lab, dtype=np.float64)
-                if lab.shape != (m,) or not np.all(np.isfinite(lab)):
+                per_channel = lab.reshape(1, -1).repeat(self.n_channels, 0) if lab.ndim == 1 else lab
+                if per_channel.shape != (self.n_channels, m) or not np.all(np.isfinite(lab)):
                     raise FoldlabError(
-                        f"coordinate[{i}]: expected {m} finite values (expert {i}'s frames); got shape "
-                        f"{lab.shape}"
+                        f"coordinate[{i}]: expected {m} finite values (expert {i}'s frames), or "
+                        f"({self.n_channels}, {m}) for one row per channel; got shape {lab.shape}"
                     )
-                out.append(lab)
-            return [out for _ in range(self.n_channels)]
+                for k in range(self.n_channels):
+                    out[k].append(per_channel[k])
+            return out
         return [expert_coordinates(coordinate, chan) for chan in self.channels]
 
     def _lookup(self, index: np.ndarray) -> np.ndarray:

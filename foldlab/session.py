@@ -68,7 +68,7 @@ class ScoringOptions:
     aligner: AlignerSpec = "progress_dtw"
     fusion: FusionSpec = "paper"
     max_step: int | None = None
-    cameras: str = "mean"
+    cameras: str = "per_camera"  # each camera aligned on its own: beat mean on both sets (README "Training")
     coordinate: str = "arc_length"  # label-free; beat the paper's time on 7 checkpoints (README "Training")
     band: str | None = None
 

@@ -19,8 +19,12 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import cv2
+import lightning.pytorch  # noqa: F401  (see below)
 import numpy as np
 import pytest
+
+# lightning is imported here so that its log handlers write to the real stderr: imported first inside a test,
+# they would keep that test's captured stream and fail once it is closed (test_monitor, then cli_errors).
 
 CAMERA_COLOURS = [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40)]  # RGB
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from foldlab.aligners import DTW, ProgressDTW
+from foldlab.errors import FoldlabError
 from foldlab.plugins import load_plugins
 from foldlab.progress import ProgressEstimator
 from foldlab.registry import ALIGNERS
@@ -208,3 +209,18 @@ def test_unknown_aligner_and_fusion_names_say_what_is_registered(setup):
         ProgressEstimator(experts, aligner="progres_dtw")
     with pytest.raises(KeyError, match="paper"):
         ProgressEstimator(experts, fusion="papr")
+
+
+def test_per_camera_coordinates_given_as_arrays_reproduce_the_computed_ones() -> None:
+    """A bundle of a ``per_camera`` estimator stores each camera's own coordinate, (V, M) per expert: given
+    back as arrays, they score a demo exactly as the computed ones; a wrong shape names the accepted ones."""
+    rng = np.random.default_rng(3)
+    experts = [rng.normal(size=(2, m, 4)).cumsum(1) for m in (40, 55)]
+    computed = ProgressEstimator(experts, cameras="per_camera", coordinate="arc_length")
+    rows = [np.stack([chan[k] for chan in computed.coordinates]) for k in range(2)]
+    assert rows[0].shape == (2, 40) and not np.array_equal(rows[0][0], rows[0][1])  # the cameras differ
+    given = ProgressEstimator(experts, cameras="per_camera", coordinate=rows)
+    demo = rng.normal(size=(2, 30, 4)).cumsum(1)
+    np.testing.assert_array_equal(given.score(demo), computed.score(demo))
+    with pytest.raises(FoldlabError, match=r"\(2, 40\) for one row per channel"):
+        ProgressEstimator(experts, cameras="per_camera", coordinate=[rows[0][:, :10], rows[1]])

@@ -147,8 +147,10 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--camera-fusion",
-        default="mean",
-        help=f"multi-camera fusion: {', '.join(CAMERA_FUSIONS)} (default: mean)",
+        default="per_camera",
+        help=f"multi-camera fusion: {', '.join(CAMERA_FUSIONS)} (default: per_camera, each camera aligned "
+        "to the experts' same camera and fused with the experts; mean averages the cameras' embeddings "
+        "first)",
     )
     g.add_argument(
         "--coordinate",
