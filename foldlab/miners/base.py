@@ -24,6 +24,9 @@ on one view; 0.5 is chance), and ``cross_view_match``, the share of (anchor, ano
 instant, the anchor's camera ``far`` seconds or more away) with the other camera nearer (does what the scene
 shows dominate which camera shows it?). On cameras unlike the training ones the second one fails first
 (README, "Training").
+
+A plugin miner subclasses :class:`Miner` and implements :meth:`Miner.select` (or overrides ``mine``),
+then registers itself: ``@MINERS.register(name="my_miner")``.
 """
 
 from __future__ import annotations
