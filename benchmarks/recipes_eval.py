@@ -66,31 +66,21 @@ def _best_checkpoint(trial_dir: Path) -> Path | None:
 
 def _view_metrics(ckpt: Path, config: dict[str, Any], data: Path) -> dict[str, float]:
     """The training metric on ``data``'s val split, as the trial's validation computes it (10 fixed
-    batches, no augmentation), with its single-view and cross-view parts (``miners.base.view_metrics``)."""
-    import torch
+    batches, no augmentation), with the single-view and cross-view parts validation logs beside it."""
+    import lightning as L
 
     from foldlab.data.datamodule import FoldDataModule
-    from foldlab.miners.base import pair_masks, pairwise_sq_distances, training_metrics, view_metrics
     from foldlab.models.tcn import TCNModule
 
     data_args = {k: v for k, v in (config.get("data") or {}).items() if k not in ("synthesize",)}
     data_args.update(root=str(data), augment=False)
     dm = FoldDataModule(**data_args)
-    dm.setup("validate")
-    module = TCNModule.load_from_checkpoint(str(ckpt), map_location="cpu", weights_only=False).eval()
-    eps, margin = float(module.hparams.eps_seconds), float(module.hparams.margin)
-    sums: dict[str, float] = {}
-    n = 0
-    for batch in dm.val_dataloader():
-        with torch.no_grad():
-            dist = pairwise_sq_distances(module(batch["images"]))
-        pos, neg = pair_masks(batch["demo"], batch["time"], eps)
-        parts = {"frac_pos_closer": training_metrics(dist, pos, neg, margin)["frac_pos_closer"]}
-        parts.update(view_metrics(dist, batch["demo"], batch["time"], batch["camera"]))
-        for name, value in parts.items():
-            sums[name] = sums.get(name, 0.0) + float(value)
-        n += 1
-    return {f"val/{k}": v / n for k, v in sums.items()}
+    module = TCNModule.load_from_checkpoint(str(ckpt), map_location="cpu", weights_only=False)
+    trainer = L.Trainer(accelerator="cpu", devices=1, logger=False, enable_progress_bar=False,
+                        enable_model_summary=False, enable_checkpointing=False)
+    (out,) = trainer.validate(module, datamodule=dm, verbose=False)
+    keys = ("val/frac_pos_closer", "val/single_view_order", "val/cross_view_match")
+    return {k: float(out[k]) for k in keys if k in out}
 
 
 def _figures_from_metrics(metrics: dict[str, Any]) -> dict[str, float]:
