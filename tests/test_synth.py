@@ -311,9 +311,15 @@ def test_quality_cases_disrupt_the_result() -> None:
             assert quality == {"nominal": 1.0, "quality_small": 0.95, "quality_large": 0.825}[scenario]
             if scenario != "nominal":
                 step = script.info["disrupted"]["step"]
-                assert step == {("quality_small", 0): "fold_middle", ("quality_small", 1): "fold_left",
-                                ("quality_large", 0): "fold_left", ("quality_large", 1): "fold_middle"}[
-                    (scenario, variant)]
+                assert (
+                    step
+                    == {
+                        ("quality_small", 0): "fold_middle",
+                        ("quality_small", 1): "fold_left",
+                        ("quality_large", 0): "fold_left",
+                        ("quality_large", 1): "fold_middle",
+                    }[(scenario, variant)]
+                )
             ends = _phase_ends(script)
             last_fold = max(t for ph, t in ends.items() if ph.endswith("fold_middle"))
             final_area[scenario, variant] = _masks(scene, script)[last_fold]
@@ -362,8 +368,13 @@ def test_shifted_look_lies_outside_every_training_range() -> None:
     # every shifted camera maps the table somewhere no training camera does
     for k in range(len(CAMERAS)):
         for t in train:
-            assert np.abs(shifted[0].homographies[k] / shifted[0].homographies[k][2, 2]
-                          - t.homographies[k] / t.homographies[k][2, 2]).max() > 0.2
+            assert (
+                np.abs(
+                    shifted[0].homographies[k] / shifted[0].homographies[k][2, 2]
+                    - t.homographies[k] / t.homographies[k][2, 2]
+                ).max()
+                > 0.2
+            )
 
 
 def test_shifted_preset_is_a_full_dataset(tmp_path: Path) -> None:
@@ -528,6 +539,8 @@ def test_failed_run_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPat
         ({"size": 65}, "--size must be an even integer from 32 to 1024 pixels, got 65"),
         ({"workers": 0}, "--workers must be a positive integer"),
         ({"seed": -1}, "--seed must be a non-negative integer"),
+        ({"train": 0}, "--train must be an integer from 1 to 10000 demos, got 0"),
+        ({"val": 2.5}, "--val must be an integer from 0 to 10000 demos, got 2.5"),
     ],
 )
 def test_bad_options_are_named(tmp_path: Path, kwargs: dict, message: str) -> None:
@@ -553,6 +566,25 @@ def test_cli_module(tmp_path: Path) -> None:
     assert list(preset_action.choices) == list(PRESETS)
     with pytest.raises(SynthError, match="not empty"):
         cmd.run(args)
+
+
+def test_demo_counts_override_the_preset(tmp_path: Path) -> None:
+    """``--train``/``--val`` make a set of any look to train on; the test split stays the preset's."""
+    from foldlab.commands import synth as cmd
+    from foldlab.data import load_dataset
+
+    parser = argparse.ArgumentParser()
+    cmd.configure(parser)
+    args = parser.parse_args(
+        [str(tmp_path / "q"), "--preset", "quick", "--size", "32", "--train", "5", "--val", "0"]
+    )
+    assert cmd.run(args) == 0
+    index = load_dataset(tmp_path / "q")
+    assert len(index.split("train")) == 5 and index.split("val") == []
+    assert len(index.split("test")) == len(SCENARIOS)  # quick: one per scenario, as without the options
+    assert len(index.experts) == 3  # at least 3 experts, the first training demos
+    info = json.loads((tmp_path / "q" / "synth.json").read_text())
+    assert info["config"]["train"] == 5 and info["config"]["val"] == 0
 
 
 # -- the verdict rule of every case, on hand-made curves ----------------------------------------------------

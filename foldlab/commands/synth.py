@@ -8,7 +8,7 @@ HELP = "generate a synthetic multi-camera shirt-folding dataset with ground-trut
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    """Add ``root``, ``--preset``, ``--seed``, ``--size``, ``--workers`` and ``--force``."""
+    """Add the root folder and the options (preset, seed, size, demo counts, workers, force)."""
     parser.add_argument("root", help="output folder (must be missing or empty, unless --force)")
     parser.add_argument(
         "--preset",
@@ -19,6 +19,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="same seed, same dataset (default: 0)")
     parser.add_argument("--size", type=int, default=None, help="frame side in pixels (default: the preset's)")
+    parser.add_argument(
+        "--train",
+        type=int,
+        default=None,
+        metavar="N",
+        help="training demos (default: the preset's; --preset shifted --train 60: a shifted set to train on)",
+    )
+    parser.add_argument(
+        "--val", type=int, default=None, metavar="N", help="validation demos (default: the preset's)"
+    )
     parser.add_argument(
         "--workers", type=int, default=None, help="processes rendering demos in parallel (default: all CPUs)"
     )
@@ -32,7 +42,14 @@ def run(args: argparse.Namespace) -> int:
     from foldlab.data.synth import generate
 
     root = generate(
-        args.root, preset=args.preset, seed=args.seed, size=args.size, workers=args.workers, force=args.force
+        args.root,
+        preset=args.preset,
+        seed=args.seed,
+        size=args.size,
+        workers=args.workers,
+        force=args.force,
+        train=args.train,
+        val=args.val,
     )
     print(f"wrote synthetic dataset to {root}")
     return 0

@@ -200,8 +200,11 @@ def _check_root(root: Path, force: bool) -> bool:
     return True
 
 
-def _resolve_preset(preset: str | Preset, size: int | None) -> tuple[str, Preset]:
-    """The preset's name (``"custom"`` for a :class:`Preset`) and its settings, ``size`` applied."""
+def _resolve_preset(
+    preset: str | Preset, size: int | None, train: int | None = None, val: int | None = None
+) -> tuple[str, Preset]:
+    """The preset's name (``"custom"`` for a :class:`Preset`) and its settings, ``size``, ``train`` and
+    ``val`` applied."""
     if isinstance(preset, str):
         if preset not in PRESETS:
             raise SynthError(f"unknown synth preset {preset!r}; accepted: {', '.join(PRESETS)}")
@@ -215,6 +218,12 @@ def _resolve_preset(preset: str | Preset, size: int | None) -> tuple[str, Preset
             # mp4v crops odd sides to the even size below, so the video would not be size x size
             raise SynthError(f"synth --size must be an even integer from 32 to 1024 pixels, got {size!r}")
         cfg = replace(cfg, size=int(size))
+    for field, count, least in (("train", train, 1), ("val", val, 0)):
+        if count is None:
+            continue
+        if isinstance(count, bool) or int(count) != count or not least <= count <= 10_000:
+            raise SynthError(f"synth --{field} must be an integer from {least} to 10000 demos, got {count!r}")
+        cfg = replace(cfg, **{field: int(count)})
     if cfg.look not in LOOKS:
         raise SynthError(f"synth preset look must be one of {', '.join(LOOKS)}, got {cfg.look!r}")
     return name, cfg
@@ -320,6 +329,8 @@ def generate(
     workers: int | None = None,
     force: bool = False,
     progress: bool = True,
+    train: int | None = None,
+    val: int | None = None,
 ) -> Path:
     """Generate a synthetic multi-camera folding dataset at ``root`` (DATA.md layout) and return its path.
 
@@ -334,8 +345,10 @@ def generate(
         workers: processes rendering demos in parallel (default: the CPUs available; 1 = in this process).
         force: replace an existing dataset at ``root``.
         progress: show a tqdm progress bar.
+        train, val: how many training / validation demos (default: the preset's). The test split stays
+            the preset's; the experts are the first 5% of the training demos (at least 3).
     """
-    name, cfg = _resolve_preset(preset, size)
+    name, cfg = _resolve_preset(preset, size, train, val)
     _check_counts(workers, seed)
     root = Path(root).expanduser().absolute()
     replacing = _check_root(root, force)
