@@ -84,7 +84,7 @@ def test_bad_arguments_are_clear_errors() -> None:
     with pytest.raises(ValueError, match="temperature must be > 0"):
         SpatialSoftArgmax(temperature=0.0)
     with pytest.raises(
-        ValueError, match=r"pooling must be one of \('soft_argmax', 'soft_argmax\+mean'\); got 'max'"
+        ValueError, match=r"pooling must be one of soft_argmax, soft_argmax\+mean, mean, mean\+max; got 'max'"
     ):
         EmbeddingHead(16, pooling="max")
 
@@ -103,3 +103,23 @@ def test_mean_pooling_sees_what_the_coordinates_cannot() -> None:
     out = both(torch.randn(3, 4, 6, 6))
     assert out.shape == (3, 8)
     torch.testing.assert_close(out.norm(dim=1), torch.ones(3))
+
+
+@pytest.mark.parametrize("pooling", ["mean", "mean+max"])
+def test_presence_pooling_does_not_move_with_the_camera(pooling: str) -> None:
+    """A turned or shifted view of the same features pools to the same numbers; soft-argmax differs."""
+    torch.manual_seed(0)
+    maps = torch.zeros(1, 4, 8, 8)
+    maps[0, :, 1:3, 5:7] = torch.arange(1.0, 5.0)[:, None, None]  # a feature blob in the top right corner
+    turned = torch.rot90(maps, 1, dims=(2, 3))
+    moved = torch.roll(maps, shifts=(4, -3), dims=(2, 3))
+    head = EmbeddingHead(4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4), pooling=pooling)
+    assert head.fc1.in_features == {"mean": 1, "mean+max": 2}[pooling] * 4
+    for other in (turned, moved):
+        torch.testing.assert_close(head.pool(other), head.pool(maps))
+    means = maps.mean(dim=(2, 3))
+    expected = means if pooling == "mean" else torch.cat((means, maps.amax(dim=(2, 3))), dim=1)
+    torch.testing.assert_close(head.pool(maps), expected)
+    paper = EmbeddingHead(4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4))
+    assert (paper.pool(turned) - paper.pool(maps)).abs().max() > 0.5
+    assert head(torch.randn(2, 4, 8, 8)).shape == (2, 8)

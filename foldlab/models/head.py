@@ -13,7 +13,10 @@ from foldlab.errors import FoldlabError
 
 __all__ = ["POOLINGS", "EmbeddingHead", "SpatialSoftArgmax", "glorot_init"]
 
-POOLINGS = ("soft_argmax", "soft_argmax+mean")
+# numbers per channel of the last conv: where the feature is (soft-argmax: x, y), how strongly it is present
+# (mean, max). The positions are the paper's; the presence-only poolings ignore where a feature is, so a
+# turned or moved camera sees the same numbers (the README's "Training", seventh round).
+POOLINGS = {"soft_argmax": 2, "soft_argmax+mean": 3, "mean": 1, "mean+max": 2}
 
 
 class SpatialSoftArgmax(nn.Module):
@@ -62,7 +65,8 @@ class EmbeddingHead(nn.Module):
     backbone's resolution), each followed by BatchNorm (``batch_norm``) and ReLU; then the spatial
     soft-argmax gives 2 coordinates per channel of the last conv; then FC ``fc_dim`` + ReLU and FC
     ``embedding_dim``. ``pooling="soft_argmax+mean"`` adds each channel's mean activation to the
-    coordinates (3 numbers per channel instead of 2).
+    coordinates (3 numbers per channel instead of 2); ``"mean"`` (global average pooling) and ``"mean+max"``
+    keep only how strongly each feature is present, not where.
 
     ``normalize`` (default True) L2-normalises the embeddings. Why: the triplet margin (Table 2: 0.2)
     acts on squared Euclidean distances, and without a fixed scale the network can satisfy any margin
@@ -85,7 +89,9 @@ class EmbeddingHead(nn.Module):
     ) -> None:
         super().__init__()
         if pooling not in POOLINGS:
-            raise FoldlabError(f"EmbeddingHead: pooling must be one of {POOLINGS}; got {pooling!r}")
+            raise FoldlabError(
+                f"EmbeddingHead: pooling must be one of {', '.join(POOLINGS)}; got {pooling!r}"
+            )
         conv_channels = tuple(int(c) for c in conv_channels)
         if len(conv_channels) != 4 or min(conv_channels) < 1:
             raise FoldlabError(
@@ -107,7 +113,7 @@ class EmbeddingHead(nn.Module):
         self.convs = nn.Sequential(*layers)
         self.soft_argmax = SpatialSoftArgmax(learnable=learn_temperature)
         self.pooling = pooling
-        pooled = (2 if pooling == "soft_argmax" else 3) * conv_channels[-1]
+        pooled = POOLINGS[pooling] * conv_channels[-1]
         self.fc1 = nn.Linear(pooled, fc_dim)
         self.fc2 = nn.Linear(fc_dim, embedding_dim)
         self.normalize = bool(normalize)
@@ -115,11 +121,14 @@ class EmbeddingHead(nn.Module):
         glorot_init(self)
 
     def pool(self, maps: torch.Tensor) -> torch.Tensor:
-        """The last conv's maps (B, C, h, w) -> (B, 2C) coordinates, or (B, 3C) with the mean activations."""
-        pooled = self.soft_argmax(maps)
-        if self.pooling == "soft_argmax+mean":  # where each feature is, and how strongly it is present
-            pooled = torch.cat((pooled, maps.float().mean(dim=(2, 3))), dim=1)
-        return pooled
+        """The last conv's maps (B, C, h, w) -> (B, k C), ``k = POOLINGS[pooling]`` numbers per channel."""
+        pools = {
+            "soft_argmax": self.soft_argmax,
+            "mean": lambda m: m.float().mean(dim=(2, 3)),
+            "max": lambda m: m.float().amax(dim=(2, 3)),
+        }
+        parts = [pools[name](maps) for name in self.pooling.split("+")]
+        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         pooled = self.pool(self.convs(features))

@@ -133,9 +133,10 @@ class TCNModule(L.LightningModule):
         normalize: L2-normalise the embeddings (see :class:`EmbeddingHead` for why it is the default).
         fc_dim: width of the first fully connected layer (Fig. 5: 2048).
         conv_channels: the head's four conv layers' widths.
-        pooling: ``"soft_argmax"`` (Fig. 5: each channel's expected image position) or
+        pooling: ``"soft_argmax"`` (Fig. 5: each channel's expected image position),
             ``"soft_argmax+mean"`` (also each channel's mean activation: what is present, not only where,
-            which does not move with the camera).
+            which does not move with the camera), or only what is present: ``"mean"`` (global average
+            pooling) or ``"mean+max"``.
         image_size: the square frame size the model is trained at; evaluation resizes frames to it, and
             training refuses batches of another size.
         channels_last: channels-last memory format (faster convolutions on GPUs with AMP).
