@@ -11,7 +11,7 @@ space:
   seed:
     map:
       0: {seed_everything: 0, data.seed: 0}
-      1: {seed_everything: 1, data.seed: 1}
+      2: {seed_everything: 2, data.seed: 2}
 seeds: seed
 overrides:
   trainer.max_steps: 1200
