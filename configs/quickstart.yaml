@@ -14,7 +14,7 @@ evaluate_args:
 trainer:
   accelerator: cpu
   devices: 1
-  max_steps: 800
+  max_steps: 1200                 # 800 steps learnt the shifted look in 2 seeds of 3; 1200 in all (README "Training")
   val_check_interval: 200         # validate every 200 steps (the sampler's epochs are long)
   check_val_every_n_epoch: null
   log_every_n_steps: 10
@@ -39,7 +39,9 @@ trainer:
         save_top_k: 0
         save_last: true
 model:
-  backbone: {name: small_cnn, reduction: 4, width: 24}   # 16 x 16 maps: finer detail than 8 x 8 (README)
+  # 16 x 16 maps: finer detail than 8 x 8; each image standardised by its own channel statistics (exposure,
+  # white balance): on another look the quickstart learns with it and nothing without it (README "Training")
+  backbone: {name: small_cnn, reduction: 4, width: 24, standardize: true}
   embedding_dim: 32
   conv_channels: [32, 32, 32, 32]   # lighter than the paper's head (CPU); configs/paper.yaml keeps Fig. 5's sizes
   fc_dim: 512
@@ -57,4 +59,5 @@ data:
   batches_per_epoch: 1000
   val_batches: 10
   num_workers: 0
-  augment: {crop_scale: [1.0, 1.0]} # colour jitter only: the crop slowed learning 2-3x at this budget
+  # colour jitter, per-camera channel gains and sensor noise; no crop: it slowed learning 2-3x at this budget
+  augment: {crop_scale: [1.0, 1.0], gain: 0.15, noise: 0.03}

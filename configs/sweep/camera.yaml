@@ -7,7 +7,7 @@
 #           quickstart's own hue and saturation jitter, no grayscale; 800 steps
 #   long    round 1's camera recipe (without TCC, which did not win round 1) at 1600 steps: inside the
 #           10-minute quickstart budget on 2 cores (README)
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

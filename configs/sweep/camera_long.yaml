@@ -3,7 +3,7 @@
 # precision in distribution come back with steps, as the full camera recipe's partly did (sweep/camera's `long`)?
 #   foldlab sweep --config configs/sweep/camera_long.yaml     # run it twice at once for two workers
 #   python benchmarks/recipes_eval.py --sweep runs/sweeps/camera_long --data DIR_OF_A_SHIFTED_SET
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 overrides:
   trainer.max_steps: 1600
 space:

@@ -5,7 +5,7 @@
 #   half   half of the sequences from the first batch
 #   foldlab sweep --config configs/sweep/curriculum.yaml     # run it twice at once for two workers
 #   python benchmarks/recipes_eval.py --sweep runs/sweeps/curriculum --data DIR_OF_A_SHIFTED_SET
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

@@ -2,7 +2,7 @@
 # (experiment/camera_robust) without its quarter turns: standardised images, channel gains and sensor noise only.
 #   foldlab sweep --config configs/sweep/photometric.yaml     # run it twice at once for two workers
 #   python benchmarks/recipes_eval.py --sweep runs/sweeps/photometric --data DIR_OF_A_SHIFTED_SET
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

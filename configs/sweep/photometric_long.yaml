@@ -2,7 +2,7 @@
 # 10-minute budget on 2 cores), on both looks: trained and tested in distribution and on the shifted look.
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/photometric_long.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   look:
     map:

@@ -10,7 +10,7 @@
 #           white balance), and per sequence a random quarter turn and mirror, channel gains, grayscale, noise
 #           and a full hue rotation (foldlab/data/augment.py)
 # Ranked 2026-12-16 (README "Training", fourth round); round 2 of the camera recipe: configs/sweep/camera.yaml.
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

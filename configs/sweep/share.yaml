@@ -3,7 +3,7 @@
 # first and come closer to the plain recipe's 0.87?
 #   foldlab sweep --config configs/sweep/share.yaml     # run it twice at once for two workers
 #   python benchmarks/recipes_eval.py --sweep runs/sweeps/share --data DIR_OF_A_SHIFTED_SET
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

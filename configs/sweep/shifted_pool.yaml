@@ -3,7 +3,7 @@
 # camera to camera when they look from very different sides; these heads pool only what is present.
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/shifted_pool.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   pooling:
     map:

@@ -2,7 +2,7 @@
 # frac_pos_closer 0.25 at step 200 against the soft-argmax's 0.10); two more seeds of it there.
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/shifted_pool_seeds.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   pooling:
     map:

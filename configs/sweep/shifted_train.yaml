@@ -3,7 +3,7 @@
 # recordings rendered differently from the generator. Make the set once, then run the sweep twice at once:
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/shifted_train.yaml
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

@@ -2,7 +2,7 @@
 # channel gains and sensor noise) learns the shifted look where the quickstart learns nothing
 # (sweep/shifted_train). In distribution: a third seed of it, and standardisation alone (which part costs?).
 #   foldlab sweep --config configs/sweep/standardize.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

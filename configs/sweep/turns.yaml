@@ -5,7 +5,7 @@
 # cross-view positives differed in orientation and the network had to learn rotation invariance before it
 # could learn time (val frac_pos_closer 0.47 after 800 steps, against 0.87 without camera changes). Here all
 # cameras of a demo share one turn (rot90: demo): a triplet's images keep one orientation, demos still differ.
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

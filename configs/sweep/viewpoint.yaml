@@ -5,7 +5,7 @@
 #   persp_quarter  the quarter recipe (sweep/share) + perspective 0.3 among its camera changes
 #   foldlab sweep --config configs/sweep/viewpoint.yaml     # run it twice at once for two workers
 #   python benchmarks/recipes_eval.py --sweep runs/sweeps/viewpoint --data DIR_OF_A_SHIFTED_SET
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

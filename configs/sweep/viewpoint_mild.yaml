@@ -2,7 +2,7 @@
 # recipe: does less viewpoint change keep the in-distribution precision that 0.3 lost in two of four seeds?
 #   foldlab sweep --config configs/sweep/viewpoint_mild.yaml     # run it twice at once for two workers
 #   python benchmarks/recipes_eval.py --sweep runs/sweeps/viewpoint_mild --data DIR_OF_A_SHIFTED_SET
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:

@@ -2,7 +2,7 @@
 # led round 6 in distribution (seeds 0, 1: 13 and 12 verdicts, align_kendall 0.45, tiny_shirt 0.92-0.93).
 #   foldlab sweep --config configs/sweep/viewpoint_seeds.yaml     # run it twice at once for two workers
 #   python benchmarks/recipes_eval.py --sweep runs/sweeps/viewpoint runs/sweeps/viewpoint_seeds --data DIR
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round6.yaml   # the quickstart these rounds measured against
 space:
   recipe:
     map:
