@@ -1,5 +1,8 @@
 # Overlay: camera-robust training, for recordings made with other cameras, light or cloth than the training ones.
 #   foldlab fit --config quickstart --config experiment/camera_robust
+# The figures below were measured on top of the round-6 quickstart (experiment/quickstart_round6: plain images,
+# 800 steps); the quickstart now standardises images and adds gains and noise itself, so this overlay's
+# remaining change is the quarter turns.
 # Each image standardised by its own channel statistics (exposure, white balance), and per camera sequence a
 # random quarter turn and mirror (a camera can be mounted any way round), channel gains and sensor noise
 # (foldlab/data/augment.py). Ranked over seeds against the plain quickstart (README "Training", fourth round):
