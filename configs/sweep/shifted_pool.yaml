@@ -1,4 +1,4 @@
-# Issue 11, seventh round: on the shifted look the quickstart learns nothing (sweep/shifted_train: val
+# Issue 11, seventh round: on the shifted look the round-6 quickstart learns nothing (sweep/shifted_train: val
 # frac_pos_closer 0.00). Its soft-argmax head gives where each feature is in the image, which differs from
 # camera to camera when they look from very different sides; these heads pool only what is present.
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10

@@ -1,4 +1,4 @@
-# Issue 11: does a recipe *learn* on another look? The quickstart's recipes trained and tested on a shifted
+# Issue 11: does a recipe *learn* on another look? The round-6 quickstart and two recipes, trained and tested on a shifted
 # set (other cameras, dim light, tiles, a small dull plaid shirt drawn another way), the stand-in for
 # recordings rendered differently from the generator. Make the set once, then run the sweep twice at once:
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
