@@ -122,4 +122,7 @@ def test_presence_pooling_does_not_move_with_the_camera(pooling: str) -> None:
     torch.testing.assert_close(head.pool(maps), expected)
     paper = EmbeddingHead(4, embedding_dim=8, fc_dim=16, conv_channels=(4, 4, 4, 4))
     assert (paper.pool(turned) - paper.pool(maps)).abs().max() > 0.5
-    assert head(torch.randn(2, 4, 8, 8)).shape == (2, 8)
+    out = head(torch.randn(2, 4, 8, 8))
+    assert out.shape == (2, 8)
+    out.sum().backward()  # every parameter takes part (DDP would need find_unused_parameters otherwise)
+    assert all(p.grad is not None for p in head.parameters())

@@ -111,8 +111,9 @@ class EmbeddingHead(nn.Module):
             layers.append(nn.ReLU(inplace=True))
             cin = cout
         self.convs = nn.Sequential(*layers)
-        self.soft_argmax = SpatialSoftArgmax(learnable=learn_temperature)
         self.pooling = pooling
+        if pooling.startswith("soft_argmax"):  # no unused temperature parameter in the presence-only heads
+            self.soft_argmax = SpatialSoftArgmax(learnable=learn_temperature)
         pooled = POOLINGS[pooling] * conv_channels[-1]
         self.fc1 = nn.Linear(pooled, fc_dim)
         self.fc2 = nn.Linear(fc_dim, embedding_dim)
@@ -123,7 +124,7 @@ class EmbeddingHead(nn.Module):
     def pool(self, maps: torch.Tensor) -> torch.Tensor:
         """The last conv's maps (B, C, h, w) -> (B, k C), ``k = POOLINGS[pooling]`` numbers per channel."""
         pools = {
-            "soft_argmax": self.soft_argmax,
+            "soft_argmax": lambda m: self.soft_argmax(m),
             "mean": lambda m: m.float().mean(dim=(2, 3)),
             "max": lambda m: m.float().amax(dim=(2, 3)),
         }
