@@ -208,7 +208,9 @@ def test_wheel_installs_into_a_fresh_venv_and_trains_from_an_empty_folder(tmp_pa
         cwd=empty, env=env, text=True).split()
     assert all(Path(p).is_relative_to(site) for p in installed), installed  # the wheel's copies, not the repo
     printed = yaml.safe_load(out["print"][0][0])
-    assert printed["model"]["backbone"]["name"] == "small_cnn" and printed["trainer"]["max_steps"] == 800
+    shipped = yaml.safe_load((REPO / "configs" / "quickstart.yaml").read_text())  # what the wheel copied
+    assert all(printed["model"]["backbone"].get(k) == v for k, v in shipped["model"]["backbone"].items())
+    assert printed["trainer"]["max_steps"] == shipped["trainer"]["max_steps"]
     assert "failed to load" not in out["fit"][0][1], out["fit"][0][1][-2000:]
     ckpts = empty / "runs" / "quickstart" / "checkpoints"
     assert (ckpts / "last.ckpt").is_file()
