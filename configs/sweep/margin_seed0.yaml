@@ -1,0 +1,22 @@
+# Issue 11, seventh round: sweep/margin_seed2 (margin 0.4) on seed 0, where margin 0.8 gave 0.82 on the shifted look.
+#   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
+#   foldlab sweep --config configs/sweep/margin_seed0.yaml     # run it twice at once for two workers
+base: ../quickstart.yaml
+space:
+  look:
+    map:
+      default: {data.root: data/synth-default}
+      shifted: {data.root: data/synth-shifted60, data.synthesize: null}
+  seed:
+    map:
+      0: {seed_everything: 0, data.seed: 0}
+seeds: seed
+overrides:
+  model.margin: 0.4
+evaluate: {split: test}
+objective: {metric: val/frac_pos_closer, direction: maximize}
+study_name: margin_seed0
+heartbeat: {interval: 30, grace: 120}
+logger: csv
+plots: false
+output_dir: runs/sweeps/margin_seed0
