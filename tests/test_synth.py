@@ -549,15 +549,23 @@ def test_bad_options_are_named(tmp_path: Path, kwargs: dict, message: str) -> No
     assert not (tmp_path / "x").exists()
 
 
-def test_cli_module(tmp_path: Path) -> None:
+def _synth_cli(*argv: str) -> tuple[argparse.ArgumentParser, argparse.Namespace, int]:
+    """``foldlab synth ARGV`` through the command module: its parser, the parsed args and the return code."""
     from foldlab.commands import synth as cmd
 
     parser = argparse.ArgumentParser()
     cmd.configure(parser)
-    args = parser.parse_args(
-        [str(tmp_path / "q"), "--preset", "quick", "--size", "32", "--workers", "2", "--seed", "5"]
+    args = parser.parse_args(list(argv))
+    return parser, args, cmd.run(args)
+
+
+def test_cli_module(tmp_path: Path) -> None:
+    from foldlab.commands import synth as cmd
+
+    parser, args, rc = _synth_cli(
+        str(tmp_path / "q"), "--preset", "quick", "--size", "32", "--workers", "2", "--seed", "5"
     )
-    assert cmd.run(args) == 0
+    assert rc == 0
     info = json.loads((tmp_path / "q" / "synth.json").read_text())
     assert info["preset"] == "quick" and info["seed"] == 5 and info["config"]["size"] == 32
     assert info["num_demos"] == PRESETS["quick"].train + PRESETS["quick"].val + len(SCENARIOS)
@@ -570,15 +578,12 @@ def test_cli_module(tmp_path: Path) -> None:
 
 def test_demo_counts_override_the_preset(tmp_path: Path) -> None:
     """``--train``/``--val`` make a set of any look to train on; the test split stays the preset's."""
-    from foldlab.commands import synth as cmd
     from foldlab.data import load_dataset
 
-    parser = argparse.ArgumentParser()
-    cmd.configure(parser)
-    args = parser.parse_args(
-        [str(tmp_path / "q"), "--preset", "quick", "--size", "32", "--train", "5", "--val", "0"]
+    _, _, rc = _synth_cli(
+        str(tmp_path / "q"), "--preset", "quick", "--size", "32", "--train", "5", "--val", "0"
     )
-    assert cmd.run(args) == 0
+    assert rc == 0
     index = load_dataset(tmp_path / "q")
     assert len(index.split("train")) == 5 and index.split("val") == []
     assert len(index.split("test")) == len(SCENARIOS)  # quick: one per scenario, as without the options
