@@ -363,6 +363,13 @@ def test_evaluate_on_known_progress_matches_hand_computation(bar_dataset: Path, 
     assert set(rows["all"]["baselines"]) == {"time", "mean_curve", "constant", "random"}
     assert result["checkpoint"]["checkpoint"] is None  # an in-memory model: no file to record
     assert saved["embedding"]["align_kendall"] > 0.5 and saved["embedding"]["probe_r2"] > 0.5
+    # the ceiling is align_kendall of the truth itself on the same pairs; fold_unfold keeps it below 1, and
+    # the ruler, which sees the cloth state only, comes close to it
+    truth = [_curve(kind, n)[:, None] for kind, n, _ in TEST_DEMOS.values()]
+    ceiling = saved["embedding"]["align_kendall_ceiling"]
+    defaults = EvalOptions()
+    assert ceiling == pytest.approx(metrics.align_kendall_pairs(truth, defaults.pairs, defaults.seed))
+    assert saved["embedding"]["align_kendall"] <= ceiling + 0.05 and ceiling < 0.99
     assert 0.0 <= saved["embedding"]["phase_acc"] <= 1.0
     cost = saved["cost"]
     assert cost["embed_ms_per_image"] > 0 and cost["fps_end_to_end"] > 0 and cost["hardware_string"]

@@ -1,5 +1,9 @@
 """The embedding metrics of an evaluation: TCC's ``align_kendall`` / ``cycle_consistency`` on the test demos'
-embeddings, and the linear probes ``probe_r2`` / ``phase_acc`` fitted on a sample of labelled train demos."""
+embeddings, and the linear probes ``probe_r2`` / ``phase_acc`` fitted on a sample of labelled train demos.
+
+``align_kendall_ceiling`` is ``align_kendall`` of a perfect embedding, the true progress itself, on the same
+demos and pairs: a test split with demos that fold and unfold, pause or never progress caps the figure well
+below 1 (0.85 on the default set's test split), and the ceiling says how much of that an embedding reaches."""
 
 from __future__ import annotations
 
@@ -47,6 +51,9 @@ def embedding_metrics(
     if len(embs) >= 2:
         out["align_kendall"] = _per_camera(embs, M.align_kendall_pairs, options)
         out["cycle_consistency"] = _per_camera(embs, M.cycle_consistency_pairs, options)
+        if all(d.progress is not None for d in demos):  # progress.csv only scores: it embeds nothing
+            truth = [np.asarray(d.progress, dtype=np.float64)[:, None] for d in demos]
+            out["align_kendall_ceiling"] = M.align_kendall_pairs(truth, options.pairs, options.seed)
     else:
         notes.append("align_kendall and cycle_consistency need at least two demos; off")
     test_labelled = [d for d in demos if d.progress is not None]

@@ -47,7 +47,7 @@ PROGRESS_METRICS = (
 )
 GT_METRICS = ("spearman", "kendall", "mae", "final_err", "rise_after_progress")
 #: The embedding metrics (TCC's and the linear probes).
-EMBEDDING_METRICS = ("align_kendall", "cycle_consistency", "probe_r2", "phase_acc")
+EMBEDDING_METRICS = ("align_kendall", "align_kendall_ceiling", "cycle_consistency", "probe_r2", "phase_acc")
 
 # Direction of each metric, so that a summary knows which tail holds the bad demos.
 HIGHER_IS_BETTER: dict[str, bool] = {
@@ -60,6 +60,7 @@ HIGHER_IS_BETTER: dict[str, bool] = {
     "drop_from_peak": True,
     "final_progress": True,
     "align_kendall": True,
+    "align_kendall_ceiling": True,
     "cycle_consistency": True,
     "probe_r2": True,
     "phase_acc": True,
