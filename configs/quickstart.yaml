@@ -8,7 +8,7 @@ seed_everything: 0
 plugins: []                       # plugin files or folders, imported before this file is parsed
 evaluate_after_fit: true
 evaluate_args:
-  aligner: {name: progress_dtw, max_step: 3}   # the paper's is 10; 3 is more robust here (README, "Results")
+  aligner: {name: progress_dtw, max_step: 2}   # the paper's is 10; 2 > 3 over 6 runs (README "Training", 8th round)
   fusion: {name: paper}
   coordinate: arc_length   # label-free; never lost to the paper's j/(M-1) on 7 checkpoints (README, "Training")
 trainer:
@@ -46,7 +46,7 @@ model:
   conv_channels: [32, 32, 32, 32]   # lighter than the paper's head (CPU); configs/paper.yaml keeps Fig. 5's sizes
   fc_dim: 512
   miner: {name: semi_hard, positives: all}   # a triplet per (anchor, positive): learns faster early (README)
-  margin: 0.8                       # Table 2's range [0.1 .. 0.8]; 0.8 > 0.2 here (README, "Training")
+  margin: 0.4                       # Table 2: [0.1 .. 0.8]; 0.4 > 0.8 on the shifted look (README "Training")
   eps_seconds: 0.5                  # Table 2's 0.5 s; 1 s and 3 s learn slower at this budget
   lr: 1.0e-3
   lr_schedule: cosine               # decays to 0 by max_steps: +0.03 frac_pos_closer over constant (README)

@@ -1,7 +1,7 @@
 # Issue 11, seventh round: sweep/margin_seed2 (margin 0.4) on seed 1, where margin 0.8 gave 0.85 on the shifted look (the third seed).
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/margin_seed1.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round7.yaml   # the quickstart these rounds measured against
 space:
   look:
     map:

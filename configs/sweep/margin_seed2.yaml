@@ -3,7 +3,7 @@
 # margin (0.4; Table 2's range is 0.1-0.8) let it take off, without a loss in distribution?
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/margin_seed2.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round7.yaml   # the quickstart these rounds measured against
 space:
   look:
     map:

@@ -3,7 +3,7 @@
 # 0.64 on the shifted look at 1200 steps) without a loss in distribution?
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/pool_seed2.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round7.yaml   # the quickstart these rounds measured against
 space:
   look:
     map:

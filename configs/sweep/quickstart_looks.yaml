@@ -2,7 +2,7 @@
 # seeds 0 and 2 are sweep/photometric_long's (the same recipe).
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/quickstart_looks.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round7.yaml   # the quickstart these rounds measured against
 space:
   look:
     map:

@@ -3,7 +3,7 @@
 # and does the smaller margin (sweep/margin_seed*) help there too?
 #   foldlab synth data/synth-shifted --preset shifted
 #   foldlab sweep --config configs/sweep/small_shifted.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round7.yaml   # the quickstart these rounds measured against
 space:
   margin:
     map:

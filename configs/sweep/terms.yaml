@@ -4,7 +4,7 @@
 # (the paper's multi-view positives, 2x) at the fake fold and the arms.
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/terms.yaml     # run it twice at once for two workers
-base: ../quickstart.yaml
+base: ../experiment/quickstart_round7.yaml   # the quickstart these rounds measured against
 space:
   terms:
     map:

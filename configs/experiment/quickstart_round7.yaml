@@ -1,0 +1,60 @@
+# The quickstart as it was in round 7 of README "Training" (standardised images, channel gains and noise, 1200
+# steps, margin 0.8): the base of that round's sweeps in configs/sweep/, so that each reruns what the README
+# measured with it. The quickstart itself now trains with margin 0.4 (eighth round).
+seed_everything: 0
+plugins: []                       # plugin files or folders, imported before this file is parsed
+evaluate_after_fit: true
+evaluate_args:
+  aligner: {name: progress_dtw, max_step: 3}   # the paper's is 10; 3 is more robust here (README, "Results")
+  fusion: {name: paper}
+  coordinate: arc_length   # label-free; never lost to the paper's j/(M-1) on 7 checkpoints (README, "Training")
+trainer:
+  accelerator: cpu
+  devices: 1
+  max_steps: 1200                 # 800 steps learnt the shifted look in 2 seeds of 3; 1200 in all (README "Training")
+  val_check_interval: 200         # validate every 200 steps (the sampler's epochs are long)
+  check_val_every_n_epoch: null
+  log_every_n_steps: 10
+  default_root_dir: runs/quickstart
+  logger:
+    - class_path: lightning.pytorch.loggers.CSVLogger
+      init_args: {save_dir: runs/quickstart, name: csv}
+    - class_path: foldlab.loggers.WandbLogger      # offline unless WANDB_MODE=online
+      init_args: {save_dir: runs/quickstart, project: foldlab, name: quickstart}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint    # the best embedding on validation
+      init_args:
+        dirpath: runs/quickstart/checkpoints
+        filename: best-{step}
+        monitor: val/frac_pos_closer
+        mode: max
+        save_top_k: 1
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint    # last.ckpt every 100 steps: a killed run resumes
+      init_args:                                                 #   with --ckpt_path last
+        dirpath: runs/quickstart/checkpoints
+        every_n_train_steps: 100
+        save_top_k: 0
+        save_last: true
+model:
+  # 16 x 16 maps: finer detail than 8 x 8; each image standardised by its own channel statistics (exposure,
+  # white balance): on another look the quickstart learns with it and nothing without it (README "Training")
+  backbone: {name: small_cnn, reduction: 4, width: 24, standardize: true}
+  embedding_dim: 32
+  conv_channels: [32, 32, 32, 32]   # lighter than the paper's head (CPU); configs/paper.yaml keeps Fig. 5's sizes
+  fc_dim: 512
+  miner: {name: semi_hard, positives: all}   # a triplet per (anchor, positive): learns faster early (README)
+  margin: 0.8                       # Table 2's range [0.1 .. 0.8]; 0.8 > 0.2 here (README, "Training")
+  eps_seconds: 0.5                  # Table 2's 0.5 s; 1 s and 3 s learn slower at this budget
+  lr: 1.0e-3
+  lr_schedule: cosine               # decays to 0 by max_steps: +0.03 frac_pos_closer over constant (README)
+data:
+  root: data/synth-default
+  synthesize: default             # generate the dataset when root is missing
+  image_size: 64
+  demos_per_batch: 4
+  steps_per_demo: 8               # batch = 4 demos x 8 time steps x 3 cameras = 96 images
+  batches_per_epoch: 1000
+  val_batches: 10
+  num_workers: 0
+  # colour jitter, per-camera channel gains and sensor noise; no crop: it slowed learning 2-3x at this budget
+  augment: {crop_scale: [1.0, 1.0], gain: 0.15, noise: 0.03}
