@@ -8,7 +8,7 @@ seed_everything: 0
 plugins: []                       # plugin files or folders, imported before this file is parsed
 evaluate_after_fit: true
 evaluate_args:
-  aligner: {name: progress_dtw, max_step: 2}   # the paper's is 10; 2 > 3 over 6 runs (README "Training", 8th round)
+  aligner: {name: progress_dtw, max_step: 3}   # the paper's is 10; 2 fails demos 3x faster (README "Training", 8th round)
   fusion: {name: paper}
   coordinate: arc_length   # label-free; never lost to the paper's j/(M-1) on 7 checkpoints (README, "Training")
 trainer:

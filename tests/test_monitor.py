@@ -37,7 +37,7 @@ def session(bar_data: Path, tmp_path_factory: pytest.TempPathFactory):
     from foldlab.session import ScoringOptions, session_for
 
     embedder = Embedder(Ruler(), SIZE, cache_dir=tmp_path_factory.mktemp("ruler-cache"))
-    options = ScoringOptions(max_step=3)  # a bounded step, as the quickstart's (2)
+    options = ScoringOptions(max_step=3)  # the quickstart's aligner
     return session_for(embedder, load_dataset(bar_data), options, progress_bar_enabled=False)
 
 

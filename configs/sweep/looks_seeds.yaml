@@ -1,8 +1,7 @@
 # Issue 11, eighth round: the quickstart over seeds 0, 1, 2 on both looks, trained and tested on each: the source
 # of the README's seed tables ("What the quickstart gives", "Training", eighth round). results.md has each look's
-# mean and spread over the seeds. The README's runs were scored with max_step 3 (the quickstart's then); this file
-# now scores with the quickstart's 2. Re-score a trial with `foldlab evaluate --ckpt ... --max-step S` to compare
-# aligners on the same embeddings.
+# mean and spread over the seeds, scored with the quickstart's max_step 3. Re-score a trial with `foldlab evaluate
+# --ckpt ... --max-step S` to compare aligners on the same embeddings (the README's step table).
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/looks_seeds.yaml     # run it twice at once for two workers
 base: ../quickstart.yaml
