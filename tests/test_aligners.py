@@ -106,6 +106,22 @@ def test_progress_dtw_follows_a_demo_that_goes_back():
     assert np.any(np.diff(j) < 0)  # canonical DTW could not go back
 
 
+@pytest.mark.parametrize("speed", [1, 2, 3])
+def test_progress_dtw_bounded_step_limits_how_fast_a_demo_can_be_followed(speed):
+    # The README's fast-demo table: a demo `speed` times faster than the expert (every speed-th expert frame)
+    # is followed exactly while max_step >= speed, and falls behind for good below that.
+    expert = np.linspace(0, 1, 61)[:, None]
+    query = expert[::speed]
+    truth = np.arange(0, 61, speed)
+    for max_step in (1, 2, 3):
+        j = ProgressDTW(max_step=max_step).align(query, expert).path[:, 1]
+        if max_step >= speed:
+            np.testing.assert_array_equal(j, truth)
+        else:
+            np.testing.assert_array_equal(j, np.arange(len(query)) * max_step)  # at its fastest pace, behind
+            assert j[-1] < truth[-1]  # the demo ends, its progress does not
+
+
 def test_progress_dtw_float32_close_to_float64(rng):
     x, y = rng.normal(size=(60, 32)), rng.normal(size=(70, 32))
     a32 = ProgressDTW(dtype="float32").align(x, y)
