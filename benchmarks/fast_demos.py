@@ -15,13 +15,20 @@ and compare each scenario's mae across ``--max-step`` values (README "Training",
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 from pathlib import Path
 
 import cv2
 
 from foldlab.data import load_dataset
+from foldlab.data.format import (
+    format_id_list,
+    format_meta,
+    format_progress_csv,
+    format_splits,
+    read_json_object,
+    read_progress,
+)
+from foldlab.data.frames import read_frames
 
 SPEEDS = (2, 3)
 
@@ -29,29 +36,23 @@ SPEEDS = (2, 3)
 def write_faster(src: Path, out: Path, k: int) -> int:
     """Every ``k``-th frame of each camera video and of progress.csv; returns the frame count."""
     out.mkdir()
+    meta = read_json_object(src / "meta.json", "demo metadata") if (src / "meta.json").exists() else {}
+    fps = float(meta.get("fps", 10))
+    n = 0
     for video in sorted(src.glob("*.mp4")):
-        cap = cv2.VideoCapture(str(video))
-        frames = []
-        while True:
-            ok, frame = cap.read()
-            if not ok:
-                break
-            frames.append(frame)
-        cap.release()
-        h, w = frames[0].shape[:2]
-        writer = cv2.VideoWriter(str(out / video.name), cv2.VideoWriter_fourcc(*"mp4v"), 10, (w, h))
+        frames = read_frames(video)  # RGB
+        n = len(frames)
+        h, w = frames.shape[1:3]
+        writer = cv2.VideoWriter(str(out / video.name), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
         for frame in frames[::k]:
-            writer.write(frame)
+            writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
         writer.release()
-    rows = list(csv.DictReader(open(src / "progress.csv")))[::k]
-    with open(out / "progress.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["frame", "progress", "phase"])
-        w.writerows([i, r["progress"], r.get("phase", "")] for i, r in enumerate(rows))
-    meta = json.loads((src / "meta.json").read_text()) if (src / "meta.json").exists() else {}
-    meta.update(scenario=f"{meta.get('scenario', 'nominal')}_x{k}", num_frames=len(rows))
-    (out / "meta.json").write_text(json.dumps(meta, indent=1))
-    return len(rows)
+    progress, phase = read_progress(src / "progress.csv", n)
+    (out / "progress.csv").write_text(
+        format_progress_csv(progress[::k], phase[::k] if phase is not None else None))
+    meta.update(scenario=f"{meta.get('scenario', 'nominal')}_x{k}", num_frames=len(progress[::k]))
+    (out / "meta.json").write_text(format_meta(meta))
+    return len(progress[::k])
 
 
 def main() -> None:
@@ -61,9 +62,9 @@ def main() -> None:
     args = ap.parse_args()
     src = args.src.resolve()
     ds = load_dataset(src)  # checks the layout, names what is wrong
-    splits = json.loads((src / "splits.json").read_text())
+    splits = read_json_object(src / "splits.json", "splits")
     nominal = [d for d in splits["test"] if (src / d / "meta.json").exists()
-               and json.loads((src / d / "meta.json").read_text()).get("scenario") == "nominal"]
+               and read_json_object(src / d / "meta.json", "demo metadata").get("scenario") == "nominal"]
     if not nominal:
         raise SystemExit(f"{src}: no test demo with scenario 'nominal' in its meta.json")
     args.dst.mkdir(parents=True)
@@ -77,8 +78,8 @@ def main() -> None:
             write_faster(src / d, args.dst / f"{d}_x{k}", k)
             test.append(f"{d}_x{k}")
     (args.dst / "splits.json").write_text(
-        json.dumps({"train": list(ds.experts), "val": splits["val"], "test": test}, indent=1))
-    (args.dst / "experts.txt").write_text("\n".join(ds.experts) + "\n")
+        format_splits({"train": list(ds.experts), "val": splits["val"], "test": test}))
+    (args.dst / "experts.txt").write_text(format_id_list(list(ds.experts)))
     speeds = ", ".join(f"{k}x" for k in (1, *SPEEDS))
     print(f"wrote {args.dst}: {len(test)} test demos ({len(nominal)} nominal demos at {speeds})")
 
