@@ -1,6 +1,6 @@
 # Issue 11, eighth round: a small dataset of another look. The shifted preset as it comes (8 training demos, 6
 # val, the same 23 test demos as synth-shifted60): does the quickstart still take off with 8 demos instead of 60,
-# and does the smaller margin (sweep/margin_seed*) help there too?
+# and does the smaller margin (sweep/looks_seeds) help there too?
 #   foldlab synth data/synth-shifted --preset shifted
 #   foldlab sweep --config configs/sweep/small_shifted.yaml     # run it twice at once for two workers
 base: ../experiment/quickstart_round7.yaml   # the quickstart these rounds measured against
