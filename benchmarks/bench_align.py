@@ -298,15 +298,33 @@ def bench_progress(
     kframe = [0]
     kstate, klc, ka, kb = (np.array(a) for a in (online._state, online._lc, online._buf_a, online._buf_b))
     kidx, kcost = np.empty(37, dtype=np.int64), np.empty(37)
+    kprev = np.empty(0)  # free steps only: no copy of the state
 
     def kernel_step() -> None:  # this revision's kernel alone, as the baseline's below
         t = kframe[0] % 300
-        K.progress_online_step(
-            x32[t], yt, eoff, online._poff, 10, kstate, t == 0, False, klc, ka, kb, kidx, kcost
+        K.progress_online_step(  # max_step 10, free_step 10 (no penalised steps), penalty 0
+            x32[t], yt, eoff, online._poff, 10, 10, 0.0, kstate, t == 0, False, klc, kprev, ka, kb, kidx,
+            kcost,
         )
         kframe[0] += 1
 
-    fns: dict[str, tuple[Callable[[], object], int]] = {"step": (step, 100), "kernel": (kernel_step, 100)}
+    # The quickstart's aligner: steps of 2 free, up to 6 at a price (a second window pass per extra step).
+    penalised = ProgressDTW(max_step=6, free_step=2, step_penalty=0.4)
+    pen_online = penalised.online(experts)
+    pframe = [0]
+
+    def pen_step() -> None:
+        if pframe[0] == len(query):
+            pen_online.reset()
+            pframe[0] = 0
+        pen_online.step(query[pframe[0]])
+        pframe[0] += 1
+
+    fns: dict[str, tuple[Callable[[], object], int]] = {
+        "step": (step, 100),
+        "kernel": (kernel_step, 100),
+        "step_pen": (pen_step, 100),
+    }
     if base is not None:
         bstate, blc, ba, bb = (np.array(a) for a in (online._state, online._lc, online._buf_a, online._buf_b))
         oi, oc = np.empty(37, dtype=np.int64), np.empty(37)
@@ -335,6 +353,7 @@ def bench_progress(
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     fns["many1"] = (lambda: aligner.align_many([query], experts), 2)
+    fns["many1_pen"] = (lambda: penalised.align_many([query], experts), 2)
     cams = [query, query + 0.01, query - 0.01]  # 3 cameras, each against its own view of the 37 experts
     views = [experts, [e + 0.01 for e in experts], [e - 0.01 for e in experts]]
     fns["grouped1"] = (lambda: aligner.align_grouped(cams, views), 1)
@@ -362,6 +381,14 @@ def bench_progress(
             f"{med['kernel'] / floor_sum:.2f}x / {med['kernel'] / floor_read:.2f}x",
         ]
     )
+    rows.append(
+        [
+            "streaming `.step()`, the quickstart's steps (max_step 6, free_step 2, step_penalty 0.4)",
+            "1",
+            f"{med['step_pen'] * 1e6:.1f} us (min {t['step_pen'].min() * 1e6:.1f})",
+            f"{med['step_pen'] / med['step']:.2f}x the paper's step",
+        ]
+    )
     if "base" in med:
         rows.append(
             [
@@ -373,6 +400,7 @@ def bench_progress(
         )
     for key, n, what in (
         ("many1", 1, "offline `align_many`, 300-frame demo x 37 experts, with paths"),
+        ("many1_pen", 1, "the same, the quickstart's steps (max_step 6, free_step 2, step_penalty 0.4)"),
         ("many", threads, "offline `align_many`, 300-frame demo x 37 experts, with paths"),
         ("base_many1", 1, "baseline kernels, progress_many alone, the same pairs"),
     ):

@@ -8,7 +8,9 @@ seed_everything: 0
 plugins: []                       # plugin files or folders, imported before this file is parsed
 evaluate_after_fit: true
 evaluate_args:
-  aligner: {name: progress_dtw, max_step: 3}   # the paper's is 10; 2 fails demos 3x faster (README "Training", 8th round)
+  # steps of 2 expert frames free, up to 6 at 0.4 per frame beyond 2: a one-frame look-alike does not make the
+  # match jump, a demo 3x faster than the experts is still followed (README "Training", 9th round; paper: 10)
+  aligner: {name: progress_dtw, max_step: 6, free_step: 2, step_penalty: 0.4}
   fusion: {name: paper}
   coordinate: arc_length   # label-free; never lost to the paper's j/(M-1) on 7 checkpoints (README, "Training")
 trainer:

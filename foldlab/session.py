@@ -57,7 +57,9 @@ class ScoringOptions:
 
     aligner / fusion: ``ALIGNERS`` / ``FUSIONS`` specs (name, mapping or class_path), as the progress API
     takes.
-    max_step: the aligner's bounded step (paper: 10); ``None`` keeps the aligner's default.
+    max_step, free_step, step_penalty: the aligner's step (``progress_dtw``: steps up to ``max_step``
+    expert frames, the paper's 10; those beyond ``free_step`` cost ``step_penalty`` per frame); ``None``
+    keeps the aligner's own (or its spec's) value.
     cameras: multi-camera fusion (``mean``, ``concat``, ``per_camera``); coordinate: the expert progress
     coordinate; band: the confidence band (``calibrated``, ``mad``, or None: calibrated given 2 experts;
     :mod:`foldlab.fusion.band`).
@@ -68,6 +70,8 @@ class ScoringOptions:
     aligner: AlignerSpec = "progress_dtw"
     fusion: FusionSpec = "paper"
     max_step: int | None = None
+    free_step: int | None = None
+    step_penalty: float | None = None
     cameras: str = "per_camera"  # each camera aligned on its own: beat mean on both sets (README "Training")
     coordinate: str = "arc_length"  # label-free; beat the paper's time on 7 checkpoints (README "Training")
     band: str | None = None
@@ -84,30 +88,36 @@ class ScoringOptions:
         return cls(**{k: v for k, v in values.items() if v is not None})
 
     def aligner_spec(self) -> AlignerSpec:
-        """The aligner spec with ``max_step`` applied (a name becomes a mapping)."""
+        """The aligner spec with the step options (``max_step``, ...) applied (a name becomes a mapping)."""
         spec = self.aligner
-        if self.max_step is None:
+        steps = self.step_options()
+        if not steps:
             return spec
         if isinstance(spec, str):
-            return {"name": spec, "max_step": int(self.max_step)}
+            return {"name": spec, **steps}
         if isinstance(spec, Mapping):
             spec = dict(spec)
             if "class_path" in spec:
-                spec["init_args"] = {**dict(spec.get("init_args") or {}), "max_step": int(self.max_step)}
+                spec["init_args"] = {**dict(spec.get("init_args") or {}), **steps}
             else:
-                spec["max_step"] = int(self.max_step)
+                spec.update(steps)
             return spec
+        given = ", ".join(f"{k}={v}" for k, v in steps.items())
         raise self.error(
-            f"max_step={self.max_step} cannot be applied to an aligner object {spec!r}; "
-            "set it on the aligner itself"
+            f"{given} cannot be applied to an aligner object {spec!r}; set it on the aligner itself"
         )
+
+    def step_options(self) -> dict[str, Any]:
+        """The step options given (not None), as the aligner takes them."""
+        kinds = {"max_step": int, "free_step": int, "step_penalty": float}
+        return {k: kind(getattr(self, k)) for k, kind in kinds.items() if getattr(self, k) is not None}
 
     def scoring(self) -> ScoringOptions:
         """Only the scoring fields (a subclass's extra fields dropped)."""
         return ScoringOptions(**{f.name: getattr(self, f.name) for f in fields(ScoringOptions)})
 
     def record(self) -> dict[str, Any]:
-        """Every field as JSON (the aligner with ``max_step`` applied)."""
+        """Every field as JSON (the aligner with the step options applied)."""
         d = asdict(self)
         d["aligner"] = jsonable(self.aligner_spec())
         d["fusion"] = jsonable(self.fusion)

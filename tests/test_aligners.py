@@ -20,8 +20,15 @@ def _local(x: np.ndarray, y: np.ndarray) -> list[list[float]]:
     return [[math.dist(a, b) for b in y] for a in x]
 
 
-def progress_reference(x: np.ndarray, y: np.ndarray, s: int, open_begin: bool) -> tuple[float, list[int]]:
-    """The paper's aligner as a plain-Python dynamic programme (the spec, written the slow way)."""
+def _penalty(d: int, free: int | None, lam: float) -> float:
+    return 0.0 if free is None or d <= free else lam * (d - free)
+
+
+def progress_reference(
+    x: np.ndarray, y: np.ndarray, s: int, open_begin: bool, free: int | None = None, lam: float = 0.0
+) -> tuple[float, list[int]]:
+    """The paper's aligner as a plain-Python dynamic programme (the spec, written the slow way); steps
+    beyond ``free`` cost ``lam`` per expert frame."""
     c = _local(x, y)
     n, m = len(x), len(y)
     D = [[math.inf] * m for _ in range(n)]
@@ -32,8 +39,9 @@ def progress_reference(x: np.ndarray, y: np.ndarray, s: int, open_begin: bool) -
         for j in range(m):
             best, arg = math.inf, -1
             for k in range(max(0, j - s), min(m, j + s + 1)):
-                if D[i - 1][k] < best:
-                    best, arg = D[i - 1][k], k
+                v = D[i - 1][k] + _penalty(abs(k - j), free, lam)
+                if v < best:
+                    best, arg = v, k
             D[i][j] = c[i][j] + best
             B[i][j] = arg
     end = min(range(m), key=lambda j: (D[n - 1][j], j))
@@ -43,7 +51,9 @@ def progress_reference(x: np.ndarray, y: np.ndarray, s: int, open_begin: bool) -
     return D[n - 1][end], path[::-1]
 
 
-def progress_exhaustive(x: np.ndarray, y: np.ndarray, s: int, open_begin: bool) -> float:
+def progress_exhaustive(
+    x: np.ndarray, y: np.ndarray, s: int, open_begin: bool, free: int | None = None, lam: float = 0.0
+) -> float:
     """The minimum over every admissible index sequence, enumerated (tiny cases only)."""
     c = _local(x, y)
     n, m = len(x), len(y)
@@ -53,7 +63,8 @@ def progress_exhaustive(x: np.ndarray, y: np.ndarray, s: int, open_begin: bool) 
             continue
         if any(abs(a - b) > s for a, b in zip(seq, seq[1:], strict=False)):
             continue
-        best = min(best, sum(c[i][j] for i, j in enumerate(seq)))
+        steps = sum(_penalty(abs(a - b), free, lam) for a, b in zip(seq, seq[1:], strict=False))
+        best = min(best, sum(c[i][j] for i, j in enumerate(seq)) + steps)
     return best
 
 
@@ -84,6 +95,49 @@ def test_progress_dtw_equals_python_reference(rng, open_begin):
         assert got.cost == pytest.approx(cost, rel=1e-12)
         assert got.path[:, 1].tolist() == path
         assert got.path[:, 0].tolist() == list(range(n))
+
+
+@pytest.mark.parametrize("open_begin", [False, True])
+def test_penalised_steps_equal_exhaustive_enumeration(rng, open_begin):
+    for _ in range(25):
+        n, m, d = rng.integers(1, 5), rng.integers(2, 7), rng.integers(1, 4)
+        s = int(rng.integers(1, 4))
+        free, lam = int(rng.integers(0, s)), float(rng.uniform(0.05, 1.0))
+        x, y = rng.normal(size=(n, d)), rng.normal(size=(m, d))
+        aligner = ProgressDTW(
+            max_step=s, free_step=free, step_penalty=lam, open_begin=open_begin, dtype="float64"
+        )
+        want = progress_exhaustive(x, y, s, open_begin, free, lam)
+        assert aligner.align(x, y).cost == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.parametrize("open_begin", [False, True])
+@pytest.mark.parametrize("d", [2, 8])  # direct local costs, and BLAS tiles
+def test_penalised_steps_equal_python_reference(rng, open_begin, d):
+    for _ in range(30):
+        n, m = rng.integers(1, 30), rng.integers(2, 30)
+        s = int(rng.integers(1, 9))
+        free, lam = int(rng.integers(0, s)), float(rng.choice([0.01, 0.2, 1.5]))
+        x, y = rng.normal(size=(n, d)), rng.normal(size=(m, d))
+        aligner = ProgressDTW(
+            max_step=s, free_step=free, step_penalty=lam, open_begin=open_begin, dtype="float64"
+        )
+        got = aligner.align(x, y)
+        cost, path = progress_reference(x, y, s, open_begin, free, lam)
+        assert got.cost == pytest.approx(cost, rel=1e-12)
+        assert got.path[:, 1].tolist() == path
+
+
+def test_free_step_defaults_to_the_papers_hard_bound(rng):
+    x, y = rng.normal(size=(40, 8)), rng.normal(size=(50, 8))
+    paper = ProgressDTW(max_step=5).align(x, y)
+    for same in (
+        ProgressDTW(max_step=5, free_step=5, step_penalty=0.3),
+        ProgressDTW(max_step=5, free_step=2),
+    ):
+        a = same.align(x, y)  # every step up to 5 free: the same aligner, bit for bit
+        assert a.cost == paper.cost
+        np.testing.assert_array_equal(a.path, paper.path)
 
 
 def test_progress_dtw_path_is_admissible_and_sums_to_cost(rng):
@@ -122,6 +176,28 @@ def test_progress_dtw_bounded_step_limits_how_fast_a_demo_can_be_followed(speed)
             assert j[-1] < truth[-1]  # the demo ends, its progress does not
 
 
+@pytest.mark.parametrize("speed", [1, 2, 3, 5])
+def test_penalised_steps_follow_a_fast_demo_that_a_small_free_step_cannot(speed):
+    # free_step 2 alone falls behind a demo 3x faster than the expert (the test above); with steps up to 6
+    # at a price it follows it exactly, and a one-frame jump towards a look-alike frame is not worth it.
+    expert = np.linspace(0, 1, 61)[:, None]
+    query = expert[::speed]
+    j = ProgressDTW(max_step=6, free_step=2, step_penalty=0.005).align(query, expert).path[:, 1]
+    np.testing.assert_array_equal(j, np.arange(0, 61, speed))
+
+
+def test_penalty_keeps_the_match_from_jumping_to_a_single_look_alike_frame():
+    # A steady demo with one frame that looks like the expert's end: free steps up to 10 jump there and
+    # back; free steps of 2 with a price beyond them stay on course (the README's tiny_shirt finding).
+    expert = np.linspace(0, 1, 41)[:, None]
+    query = np.linspace(0, 1, 41)[:, None].copy()
+    query[10] = 1.0
+    jumpy = ProgressDTW(max_step=10).align(query, expert).path[:, 1]
+    steady = ProgressDTW(max_step=10, free_step=2, step_penalty=0.05).align(query, expert).path[:, 1]
+    assert jumpy[10] > 15
+    assert abs(int(steady[10]) - 10) <= 2 and np.all(np.abs(np.diff(steady)) <= 2)
+
+
 def test_progress_dtw_float32_close_to_float64(rng):
     x, y = rng.normal(size=(60, 32)), rng.normal(size=(70, 32))
     a32 = ProgressDTW(dtype="float32").align(x, y)
@@ -131,10 +207,11 @@ def test_progress_dtw_float32_close_to_float64(rng):
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("open_begin", [False, True])
-def test_progress_online_equals_offline_bit_for_bit(rng, dtype, open_begin):
+@pytest.mark.parametrize("free, lam", [(None, 0.0), (1, 0.3), (0, 0.05)])
+def test_progress_online_equals_offline_bit_for_bit(rng, dtype, open_begin, free, lam):
     experts = [rng.normal(size=(m, 6)) for m in (25, 40, 2, 31)]
     query = rng.normal(size=(30, 6))
-    aligner = ProgressDTW(max_step=4, open_begin=open_begin, dtype=dtype)
+    aligner = ProgressDTW(max_step=4, free_step=free, step_penalty=lam, open_begin=open_begin, dtype=dtype)
     online = aligner.online(experts)
     for t in range(len(query)):
         idx, cost = online.step(query[t])
@@ -161,6 +238,7 @@ def test_progress_align_many_equals_align(rng):
     queries = [rng.normal(size=(n, 5)) for n in (12, 30, 1)]
     experts = [rng.normal(size=(m, 5)) for m in (20, 9)]
     assert_align_many_equals_align(ProgressDTW(max_step=2), queries, experts)
+    assert_align_many_equals_align(ProgressDTW(max_step=6, free_step=2, step_penalty=0.4), queries, experts)
 
 
 def test_window_min_equals_naive(rng):
@@ -308,6 +386,14 @@ def test_bad_input_is_named(rng, call, message):
         (lambda: DTW(step_pattern="rabiner"), "step_pattern: 'rabiner' is not supported"),
         (lambda: DTW(window=-1), "window: expected None or an integer >= 0"),
         (lambda: ProgressDTW(max_step=-2), "max_step: expected an integer >= 0"),
+        (
+            lambda: ProgressDTW(max_step=3, free_step=4),
+            r"free_step: expected an integer from 0 to max_step \(3\)",
+        ),
+        (lambda: ProgressDTW(free_step=1.5), "free_step: expected an integer"),
+        (lambda: ProgressDTW(step_penalty=-0.1), "step_penalty: expected a finite number >= 0"),
+        (lambda: ProgressDTW(step_penalty="high"), r"step_penalty: .* got 'high'"),
+        (lambda: ProgressDTW(step_penalty=float("inf")), "step_penalty: expected a finite number"),
         (lambda: ProgressDTW(dtype="float16"), "dtype: 'float16' is not supported"),
     ],
 )

@@ -426,7 +426,11 @@ def test_evaluate_command_end_to_end_with_a_trained_checkpoint(
             "--out",
             str(out),
             "--max-step",
-            "3",
+            "4",
+            "--free-step",
+            "2",
+            "--step-penalty",
+            "0.25",
             "--probe-demos",
             "2",
             "--max-plots",
@@ -438,7 +442,10 @@ def test_evaluate_command_end_to_end_with_a_trained_checkpoint(
     assert "| nominal |" in printed and "metrics.json" in printed
     saved = json.loads((out / "metrics.json").read_text())
     assert saved["checkpoint"]["global_step"] == 3
-    assert saved["checkpoint"]["sha256"] and saved["options"]["aligner"]["max_step"] == 3
+    assert saved["checkpoint"]["sha256"]
+    assert saved["options"]["aligner"] == {
+        "name": "progress_dtw", "max_step": 4, "free_step": 2, "step_penalty": 0.25
+    }
     assert len(list(out.glob("progress_*.png"))) == 1
 
 
@@ -478,6 +485,9 @@ def test_evaluate_command_bad_inputs(tmp_path: Path, tiny_ckpt: Path, capsys) ->
     assert "nope.ckpt: checkpoint not found" in capsys.readouterr().err
     assert cmd.run(parser.parse_args(["--ckpt", str(tiny_ckpt), "--data", str(tmp_path / "nodata")])) == 2
     assert "nodata: dataset folder not found" in capsys.readouterr().err
+    bad_step = ["--ckpt", str(tiny_ckpt), "--max-step", "3", "--free-step", "5", "--out", str(tmp_path / "o")]
+    assert cmd.run(parser.parse_args(bad_step)) == 2
+    assert "free_step: expected an integer from 0 to max_step (3)" in capsys.readouterr().err
 
 
 def test_mean_curve_baseline_is_the_training_mean(bar_dataset: Path) -> None:
@@ -501,3 +511,16 @@ def test_unknown_evaluation_option_is_a_clear_error() -> None:
     }
     spec = EvalOptions(aligner={"class_path": "plugins.band.BandDTW"}, max_step=2).aligner_spec()
     assert spec == {"class_path": "plugins.band.BandDTW", "init_args": {"max_step": 2}}
+
+
+def test_step_options_override_the_aligner_spec_one_by_one() -> None:
+    from foldlab.evaluate.harness import EvalOptions
+    from foldlab.registry import ALIGNERS
+
+    quickstart = {"name": "progress_dtw", "max_step": 6, "free_step": 2, "step_penalty": 0.4}
+    options = EvalOptions.from_mapping({"aligner": quickstart, "step_penalty": 0.1})
+    assert options.aligner_spec() == {**quickstart, "step_penalty": 0.1}  # the others kept from the spec
+    assert quickstart["step_penalty"] == 0.4  # the user's mapping is not modified
+    built = ALIGNERS.build(options.aligner_spec())
+    assert (built.max_step, built.free_step, built.step_penalty) == (6, 2, 0.1)
+    assert options.record()["aligner"]["step_penalty"] == 0.1

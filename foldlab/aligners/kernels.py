@@ -846,15 +846,19 @@ def window_min(prev, s, out, buf_a, buf_b):
 
 
 @njit(cache=True, nogil=True)
-def _window_argmin(row, j, s):
-    """The lowest index ``k`` with ``|k - j| <= s`` where ``row[k]`` is smallest (for backtracking)."""
+def _step_argmin(row, j, s, f, lam):
+    """The lowest index ``k`` with ``|k - j| <= s`` where ``row[k]`` plus the step's penalty (``lam`` per
+    expert frame beyond the free ``f``) is smallest: the predecessor of cell ``j``, for backtracking. The
+    penalty is added as the forward pass adds it, so the minimum found is the one the row holds."""
     lo = max(0, j - s)
     hi = min(row.shape[0] - 1, j + s)
-    best = row[lo]
-    arg = lo
-    for k in range(lo + 1, hi + 1):
-        if row[k] < best:
-            best = row[k]
+    best = np.inf
+    arg = -1
+    for k in range(lo, hi + 1):
+        d = abs(k - j)
+        v = row[k] if d <= f else row[k] + lam * (d - f)
+        if arg < 0 or v < best:
+            best = v
             arg = k
     return arg
 
@@ -887,21 +891,50 @@ def _add_window(lc, lo, hi, out):
         out[j] = lc[j] + (u if u <= v else v)
 
 
+@njit(cache=True, nogil=True, inline="never")
+def _min_penalised(lo, hi, pen, out):
+    # out[j] = min(out[j], min(lo[j], hi[j]) + pen): the steps of one length beyond the free ones, back
+    # and forward (min(a, b) + p == min(a + p, b + p) exactly: rounding is monotone).
+    for j in range(out.shape[0]):
+        u = lo[j]
+        v = hi[j]
+        c = (u if u <= v else v) + pen
+        o = out[j]
+        out[j] = o if o <= c else c
+
+
+@njit(cache=True, nogil=True, inline="never")
+def _add_costs(lc, out):
+    for j in range(lc.shape[0]):
+        out[j] = lc[j] + out[j]
+
+
 @njit(cache=True, nogil=True)
-def _progress_padded_row(lc, table, p, s, k, out):
-    """``out = lc + window minimum`` for the cells at padded positions ``p .. p + M - 1`` of a row whose
-    sparse ``table`` (runs of ``k``) was built over the padded previous row."""
+def _progress_padded_row(lc, table, k, prev, p, s, f, lam, out):
+    """``out = lc + min(free window minimum, penalised steps)`` for the cells at padded positions
+    ``p .. p + M - 1`` of the previous row ``prev`` (``s`` infinities around each expert), whose sparse
+    ``table`` (runs of ``k``, over windows of ``2 f + 1``) was built over ``prev``."""
     m = lc.shape[0]
-    _add_window(lc, table[p - s : p - s + m], table[p + s - k + 1 : p + s - k + 1 + m], out)
+    lo = table[p - f : p - f + m]
+    hi = table[p + f - k + 1 : p + f - k + 1 + m]
+    if s == f:
+        _add_window(lc, lo, hi, out)
+        return
+    _pair_min(lo, hi, out, m)
+    for d in range(f + 1, s + 1):
+        _min_penalised(prev[p - d : p - d + m], prev[p + d : p + d + m], lam * (d - f), out)
+    _add_costs(lc, out)
 
 
 @njit(cache=True, nogil=True)
-def progress_path_cost(x, yt, start, path_j):
-    """The cost of the matched expert frames ``path_j`` (N,) with direct local costs, added in the
-    recursion's order: bit for bit what streaming (``progress_online_step``) accumulates along them."""
+def progress_path_cost(x, yt, start, path_j, f, lam):
+    """The cost of the matched expert frames ``path_j`` (N,) with direct local costs and the steps'
+    penalties, added in the recursion's order: bit for bit what streaming (``progress_online_step``)
+    accumulates along them."""
     acc = np.float64(direct_cost(x[0], yt, start + path_j[0]))
     for i in range(1, x.shape[0]):
-        acc = direct_cost(x[i], yt, start + path_j[i]) + acc
+        d = abs(path_j[i] - path_j[i - 1])
+        acc = direct_cost(x[i], yt, start + path_j[i]) + (acc if d <= f else acc + lam * (d - f))
     return acc
 
 
@@ -921,19 +954,49 @@ def _add_window_in(lc, lo, hi, out):
         out[j] = lc[j] + (u if u <= v else v)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _min_penalised_in(lo, hi, pen, out):
+    for j in range(out.shape[0]):
+        u = lo[j]
+        v = hi[j]
+        c = (u if u <= v else v) + pen
+        o = out[j]
+        out[j] = o if o <= c else c
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _finish_row_in(lc, tab, k, w, src, s, f, lam, out):
+    # The row from the free window's sparse table ``tab`` (runs of ``k``) and, beyond the free steps,
+    # the penalised ones read from the previous row ``src`` (padded by ``s``).
+    m = lc.shape[0]
+    b = s - f
+    lo = tab[b : b + m]
+    hi = tab[b + w - k : b + w - k + m]
+    if s == f:
+        _add_window_in(lc, lo, hi, out)
+        return
+    _pair_min_in(lo, hi, out, m)
+    for d in range(f + 1, s + 1):
+        _min_penalised_in(src[s - d : s - d + m], src[s + d : s + d + m], lam * (d - f), out)
+    for j in range(m):
+        out[j] = lc[j] + out[j]
+
+
 @njit(cache=True, nogil=True)
-def _progress_row(i, lc, D, s, w, open_begin, buf_a, buf_b):
+def _progress_row(i, lc, D, s, f, lam, open_begin, buf_a, buf_b):
     """Row ``i`` of ``D`` (padded by ``s`` infinities each side) from row ``i - 1`` and the local costs
-    ``lc``: :func:`sparse_table`'s passes and the window's two runs, written out in one function (called
-    per row, sparse_table's returned views and calls cost as much as its passes)."""
+    ``lc``: :func:`sparse_table`'s passes over the free window (``2 f + 1`` cells), the penalised steps
+    beyond it, written out in one function (called per row, sparse_table's returned views and calls
+    cost as much as its passes)."""
     m = lc.shape[0]
     if i == 0:
         _progress_first_row(lc, D[0, s : s + m], open_begin)
         return
     src = D[i - 1]
     out = D[i, s : s + m]
+    w = 2 * f + 1
     if w == 1:
-        _add_window_in(lc, src[s : s + m], src[s : s + m], out)
+        _finish_row_in(lc, src, 1, w, src, s, f, lam, out)  # no table: the window is the cell
         return
     n = src.shape[0]
     _pair_min_in(src, src[1:], buf_a, n - 1)
@@ -947,26 +1010,27 @@ def _progress_row(i, lc, D, s, w, open_begin, buf_a, buf_b):
         in_b = not in_b
         k *= 2
     if in_b:
-        _add_window_in(lc, buf_b[:m], buf_b[w - k : w - k + m], out)
+        _finish_row_in(lc, buf_b, k, w, src, s, f, lam, out)
     else:
-        _add_window_in(lc, buf_a[:m], buf_a[w - k : w - k + m], out)
+        _finish_row_in(lc, buf_a, k, w, src, s, f, lam, out)
 
 
 @njit(cache=True, nogil=True)
-def progress_pair(x, yt, start, stop, s, open_begin, path_j):
+def progress_pair(x, yt, start, stop, s, f, lam, open_begin, path_j):
     """The paper's aligner, offline, for query ``x`` (N, d) against expert ``yt[:, start:stop]``.
 
-    Writes the matched expert frame of every query frame into ``path_j`` (N,) and returns the cost
-    ``min_j D[N-1, j]`` (the path ends at the lowest such ``j``). Keeps ``D`` (N, M) float64 to backtrack,
-    each row between ``s`` infinities so that the next row's window minimum reads it in place: the
-    predecessor of ``(i, j)`` is recomputed as the window's argmin, which is cheaper than carrying
-    argmins through the sliding minimum. Local costs as in ``dtw_pair``: BLAS tiles choose the path, and
-    the cost returned is the path's with direct distances (:func:`progress_path_cost`).
+    Steps of up to ``f`` expert frames are free, longer ones up to ``s`` cost ``lam`` per frame beyond
+    ``f`` (``f == s``: the paper's hard bound alone). Writes the matched expert frame of every query frame
+    into ``path_j`` (N,) and returns the cost ``min_j D[N-1, j]`` (the path ends at the lowest such ``j``).
+    Keeps ``D`` (N, M) float64 to backtrack, each row between ``s`` infinities so that the next row's
+    window minimum reads it in place: the predecessor of ``(i, j)`` is recomputed as the window's argmin,
+    which is cheaper than carrying argmins through the sliding minimum. Local costs as in ``dtw_pair``:
+    BLAS tiles choose the path, and the cost returned is the path's with direct distances
+    (:func:`progress_path_cost`).
     """
     n = x.shape[0]
     d = x.shape[1]
     m = stop - start
-    w = 2 * s + 1
     buf_a = np.empty(m + 2 * s, dtype=np.float64)
     buf_b = np.empty(m + 2 * s, dtype=np.float64)
     D = np.empty((n, m + 2 * s), dtype=np.float64)
@@ -981,24 +1045,24 @@ def progress_pair(x, yt, start, stop, s, open_begin, path_j):
             i1 = min(n, i0 + rows)
             _tile_costs(x, xsq, ye, yblocks, cols, ysq, i0, i1, tau, scratch, lc)
             for i in range(i0, i1):
-                _progress_row(i, lc[i - i0], D, s, w, open_begin, buf_a, buf_b)
+                _progress_row(i, lc[i - i0], D, s, f, lam, open_begin, buf_a, buf_b)
     else:
         lc1 = np.empty(m, dtype=yt.dtype)
         for i in range(n):
             local_cost_row(x[i], yt, start, stop, lc1)
-            _progress_row(i, lc1, D, s, w, open_begin, buf_a, buf_b)
+            _progress_row(i, lc1, D, s, f, lam, open_begin, buf_a, buf_b)
     j = _argmin(D[n - 1, s : s + m])
     path_j[n - 1] = j
     for i in range(n - 1, 0, -1):
-        j = _window_argmin(D[i - 1, s : s + m], j, s)
+        j = _step_argmin(D[i - 1, s : s + m], j, s, f, lam)
         path_j[i - 1] = j
     if rows > 0:
-        return progress_path_cost(x, yt, start, path_j)
+        return progress_path_cost(x, yt, start, path_j, f, lam)
     return D[n - 1, s + path_j[n - 1]]
 
 
 @njit(cache=True, parallel=True)
-def progress_many(xs, qoff, yt, eoff, pq, pe, s, open_begin, costs, path_j, joff):
+def progress_many(xs, qoff, yt, eoff, pq, pe, s, f, lam, open_begin, costs, path_j, joff):
     """The pairs ``p`` = (query ``pq[p]``, expert ``pe[p]``) of the paper's aligner in parallel.
 
     ``path_j``: int64; pair ``p``'s matched expert frames are ``path_j[joff[p]:joff[p + 1]]`` (one per
@@ -1008,7 +1072,15 @@ def progress_many(xs, qoff, yt, eoff, pq, pe, s, open_begin, costs, path_j, joff
         q = pq[p]
         e = pe[p]
         costs[p] = progress_pair(
-            xs[qoff[q] : qoff[q + 1]], yt, eoff[e], eoff[e + 1], s, open_begin, path_j[joff[p] : joff[p + 1]]
+            xs[qoff[q] : qoff[q + 1]],
+            yt,
+            eoff[e],
+            eoff[e + 1],
+            s,
+            f,
+            lam,
+            open_begin,
+            path_j[joff[p] : joff[p + 1]],
         )
 
 
@@ -1019,15 +1091,19 @@ def padded_offsets(eoff: np.ndarray, s: int) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def progress_online_step(x, yt, eoff, poff, s, state, first, open_begin, lc, buf_a, buf_b, out_idx, out_cost):
+def progress_online_step(
+    x, yt, eoff, poff, s, f, lam, state, first, open_begin, lc, prev, buf_a, buf_b, out_idx, out_cost
+):
     """One query frame ``x`` (d,) against every expert: one compiled call per frame for all experts.
 
     ``state`` holds every expert's last row ``D[i-1, :]``, expert ``e`` at ``state[poff[e]:][:M_e]``
     between runs of ``s`` infinities (:func:`padded_offsets`), and is updated in place; ``first`` says
-    that ``x`` is query frame 0. The window minimum of all experts is one sparse table over the whole
-    padded state (the infinities keep experts apart), so each frame makes a few long vectorised passes
-    and allocates nothing. Scratch: ``lc`` (sum M,) in the experts' dtype, ``buf_a, buf_b`` (as long
-    as ``state``). Writes each expert's best-matching frame now and the accumulated cost of that fit.
+    that ``x`` is query frame 0. The free window's minimum (``2 f + 1`` cells) of all experts is one
+    sparse table over the whole padded state (the infinities keep experts apart), so each frame makes a
+    few long vectorised passes and allocates nothing. Steps beyond ``f`` (up to ``s``, ``lam`` per frame
+    beyond ``f``) read a copy of the state in ``prev``. Scratch: ``lc`` (sum M,) in the experts' dtype,
+    ``prev, buf_a, buf_b`` (as long as ``state``). Writes each expert's best-matching frame now and the
+    accumulated cost of that fit.
     """
     total = yt.shape[1]
     local_cost_row(x, yt, 0, total, lc)  # all experts in one pass over the concatenated storage
@@ -1042,13 +1118,18 @@ def progress_online_step(x, yt, eoff, poff, s, state, first, open_begin, lc, buf
             out_idx[e] = j
             out_cost[e] = row[j]
         return
-    table, k = sparse_table(state, 2 * s + 1, buf_a, buf_b)
+    src = state
+    if s > f:  # the penalised steps read the previous row while the new one is written over it
+        for t in range(state.shape[0]):
+            prev[t] = state[t]
+        src = prev
+    table, k = sparse_table(src, 2 * f + 1, buf_a, buf_b)
     for e in range(ne):
         a = eoff[e]
         b = eoff[e + 1]
         p = poff[e]
         row = state[p : p + b - a]
-        _progress_padded_row(lc[a:b], table, p, s, k, row)
+        _progress_padded_row(lc[a:b], table, k, src, p, s, f, lam, row)
         j = _argmin(row)
         out_idx[e] = j
         out_cost[e] = row[j]

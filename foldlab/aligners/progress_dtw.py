@@ -5,11 +5,17 @@ monotonicity constraint relaxed on the expert axis, so that a demonstrator who u
 aligned back to an earlier expert frame; the expert index moves at most ``max_step`` frames per query
 frame (the paper: 10 frames, about 1 s at 10 fps).
 
-Recursion (``c`` = Euclidean local cost, ``s`` = ``max_step``)::
+Recursion (``c`` = Euclidean local cost, ``s`` = ``max_step``, ``f`` = ``free_step``, ``l`` =
+``step_penalty``)::
 
     D[0, 0] = c[0, 0]      D[0, j > 0] = inf  (start at the expert's first frame; all j if open_begin)
-    D[i, j] = c[i, j] + min(D[i-1, k] for |k - j| <= s)
+    D[i, j] = c[i, j] + min(D[i-1, k] + pen(|k - j|) for |k - j| <= s)
+    pen(d)  = 0 for d <= f, l * (d - f) beyond  (the paper: f = s, a hard bound and nothing else)
     cost    = min_j D[N-1, j]                  (open end), path backtracked from that j
+
+A small free step keeps the matched frame from jumping on one misleading frame (an arm moving, a
+cloth seen badly); the penalised steps beyond it still let a demo that is several times faster than
+the expert be followed, at a price per frame (README "Training", ninth round).
 
 Each query frame is matched to exactly one expert frame and pays its local cost once, so every path
 has N cells and costs of different experts against one query are directly comparable. (dtw-python's
@@ -50,6 +56,11 @@ class ProgressDTW(Aligner):
     Args:
         max_step: how far (in expert frames) the matched expert frame may move, back or forward,
             from one query frame to the next. The paper uses 10; 3 can be more robust.
+        free_step: the steps (in expert frames) that cost nothing; longer ones, up to ``max_step``,
+            pay ``step_penalty`` per frame beyond it. ``None`` (default): ``max_step``, the paper's.
+        step_penalty: the cost of each expert frame a step moves beyond ``free_step``, in local-cost
+            units (the Euclidean distance between embeddings; foldlab's are unit-norm, so at most 2).
+            0 (default) makes every step up to ``max_step`` free.
         open_begin: let the first query frame match any expert frame (for a stream that starts in
             the middle of a task); the paper's default starts at the expert's first frame.
         dtype: precision of the local costs, ``float32`` (default, fast) or ``float64``.
@@ -58,14 +69,36 @@ class ProgressDTW(Aligner):
     def __init__(
         self,
         max_step: int = 10,
+        free_step: int | None = None,
+        step_penalty: float = 0.0,
         open_begin: bool = False,
         dtype: Literal["float32", "float64"] = "float32",
     ) -> None:
-        if int(max_step) != max_step or max_step < 0:
+        if isinstance(max_step, bool) or int(max_step) != max_step or max_step < 0:
             raise FoldlabError(
                 f"max_step: expected an integer >= 0 (expert frames per query frame); got {max_step!r}"
             )
         self.max_step = int(max_step)
+        if free_step is None:
+            free_step = self.max_step
+        if isinstance(free_step, bool) or int(free_step) != free_step or not 0 <= free_step <= self.max_step:
+            raise FoldlabError(
+                f"free_step: expected an integer from 0 to max_step ({self.max_step}) or null; "
+                f"got {free_step!r}"
+            )
+        self.free_step = int(free_step)
+        try:
+            penalty = float(step_penalty)
+        except (TypeError, ValueError):
+            penalty = float("nan")
+        if isinstance(step_penalty, bool) or not 0.0 <= penalty < float("inf"):
+            raise FoldlabError(
+                f"step_penalty: expected a finite number >= 0 (cost per expert frame beyond free_step); "
+                f"got {step_penalty!r}"
+            )
+        self.step_penalty = penalty
+        # Free steps with no penalty beyond them are free up to max_step: the paper's kernel, its speed.
+        self._free = self.free_step if penalty > 0 else self.max_step
         self.open_begin = bool(open_begin)
         self.dtype = dtype
         self._np_dtype = _dtype(dtype)
@@ -77,7 +110,9 @@ class ProgressDTW(Aligner):
         yt, _ = pack_sequences([y], self._np_dtype)
         n = len(x)
         j = np.empty(n, dtype=np.int64)
-        cost = K.progress_pair(x, yt, 0, len(y), self.max_step, self.open_begin, j)
+        cost = K.progress_pair(
+            x, yt, 0, len(y), self.max_step, self._free, self.step_penalty, self.open_begin, j
+        )
         return Alignment(float(cost), np.stack([np.arange(n, dtype=np.int64), j], axis=1))
 
     def align_many(
@@ -100,7 +135,19 @@ class ProgressDTW(Aligner):
         costs = np.empty(len(lengths), dtype=np.float64)
         path_j = np.empty(int(joff[-1]), dtype=np.int64)
         K.progress_many(
-            b.xs, b.qoff, b.yt, b.eoff, b.pq, b.pe, self.max_step, self.open_begin, costs, path_j, joff
+            b.xs,
+            b.qoff,
+            b.yt,
+            b.eoff,
+            b.pq,
+            b.pe,
+            self.max_step,
+            self._free,
+            self.step_penalty,
+            self.open_begin,
+            costs,
+            path_j,
+            joff,
         )
         # All paths in one (sum N, 2) array, each alignment a view of its rows: one np.stack per pair cost
         # as much as a tenth of the kernel.
@@ -130,6 +177,7 @@ class ProgressDTWOnline(PackedOnlineAligner):
         padded = self._yt.shape[1] + (self.n_experts + 1) * s
         self._state = np.full(padded, np.inf)  # the gaps between experts stay +inf for good
         self._lc = np.empty(self._yt.shape[1], dtype=aligner._np_dtype)
+        self._prev = np.empty(padded if aligner._free < s else 0, dtype=np.float64)
         self._buf_a = np.empty(padded, dtype=np.float64)
         self._buf_b = np.empty(padded, dtype=np.float64)
 
@@ -141,10 +189,13 @@ class ProgressDTWOnline(PackedOnlineAligner):
             self._eoff,
             self._poff,
             self.aligner.max_step,
+            self.aligner._free,
+            self.aligner.step_penalty,
             self._state,
             self._t == 0,
             self.aligner.open_begin,
             self._lc,
+            self._prev,
             self._buf_a,
             self._buf_b,
             self._idx,

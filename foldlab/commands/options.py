@@ -140,6 +140,20 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
         "--max-step", type=int, metavar="N", help="the aligner's bounded step in expert frames (paper: 10)"
     )
     g.add_argument(
+        "--free-step",
+        type=int,
+        metavar="N",
+        help="progress_dtw: steps of up to N expert frames cost nothing, longer ones (up to --max-step) pay "
+        "--step-penalty per frame beyond N (the quickstart: 2, with max_step 6)",
+    )
+    g.add_argument(
+        "--step-penalty",
+        type=float,
+        metavar="X",
+        help="progress_dtw: the cost of each expert frame a step moves beyond --free-step, in embedding "
+        "distance (unit-norm embeddings: at most 2; the quickstart: 0.4)",
+    )
+    g.add_argument(
         "--fusion",
         type=registry_spec,
         default="paper",
@@ -218,6 +232,8 @@ def options_from_args(args: argparse.Namespace, cls: type | None = None, **extra
         aligner=args.aligner,
         fusion=args.fusion,
         max_step=args.max_step,
+        free_step=args.free_step,
+        step_penalty=args.step_penalty,
         cameras=args.camera_fusion,
         coordinate=args.coordinate,
         band=args.band,
