@@ -97,11 +97,13 @@ def test_export_command_and_refusals(
     ckpt: Path, data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "cli-bundle"
-    assert (
-        main(["export", "--ckpt", str(ckpt), "--data", str(data), "--out", str(out), "--max-step", "3"]) == 0
-    )
+    steps = ["--max-step", "6", "--free-step", "2", "--step-penalty", "0.4"]  # the quickstart's
+    assert main(["export", "--ckpt", str(ckpt), "--data", str(data), "--out", str(out), *steps]) == 0
     assert is_bundle(out)
-    assert json.loads((out / BUNDLE_FILE).read_text())["estimator"]["aligner"]["max_step"] == 3
+    spec = json.loads((out / BUNDLE_FILE).read_text())["estimator"]["aligner"]
+    assert (spec["max_step"], spec["free_step"], spec["step_penalty"]) == (6, 2, 0.4)
+    aligner = open_bundle(out).estimator([0]).aligner  # the bundle scores with the steps it was exported with
+    assert (aligner.max_step, aligner.free_step, aligner.step_penalty) == (6, 2, 0.4)
     # Exporting again replaces the bundle in one step; a folder that is not a bundle is never overwritten.
     assert main(["export", "--ckpt", str(ckpt), "--data", str(data), "--out", str(out)]) == 0
     other = tmp_path / "user-folder"
