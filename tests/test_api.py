@@ -62,3 +62,14 @@ def test_api_names_are_importable_from_foldlab() -> None:
         assert getattr(foldlab, name) is not None
     with pytest.raises(AttributeError):
         foldlab.no_such_name  # noqa: B018
+
+
+@needs_progress
+def test_load_takes_the_quickstart_steps_as_keywords(ckpt: Path, bar_data: Path) -> None:
+    import foldlab
+
+    metric = foldlab.load(ckpt, data=bar_data, max_step=6, free_step=2, step_penalty=0.4)
+    aligner = metric.session.estimator.aligner
+    assert (aligner.max_step, aligner.free_step, aligner.step_penalty) == (6, 2, 0.4)
+    progress = metric.progress(bar_data / "t_nominal_0")
+    assert progress.shape == (30,) and np.all((0 <= progress) & (progress <= 1))
