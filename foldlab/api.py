@@ -24,7 +24,7 @@ import numpy as np
 from foldlab.data import Demo
 from foldlab.errors import FoldlabError
 from foldlab.progress import ProgressDetails, ProgressStream
-from foldlab.session import ScoringOptions, Session, open_session
+from foldlab.session import Session, open_session
 from foldlab.tools.progress_job import resolve_inputs
 from foldlab.tools.reward import ProgressReward
 
@@ -46,6 +46,8 @@ def load(
     """A trained metric from a checkpoint (experts from ``data``, by default its training dataset) or from an
     exported bundle folder. ``cameras``: the training cameras your recordings have, in order (default: all);
     ``options``: :class:`foldlab.session.ScoringOptions` fields (``aligner``, ``fusion``, ``max_step``, ...);
+    those not given are the ones the checkpoint's run was scored with (``foldlab fit``'s ``evaluate_args``),
+    else the defaults;
     ``trust``: see :meth:`foldlab.embed.Embedder.from_checkpoint` (checkpoints that could run code)."""
     session = open_session(
         path,
@@ -54,7 +56,7 @@ def load(
         streams=len(cameras) if cameras else None,
         device=device,
         cache_dir=cache_dir,
-        options=ScoringOptions.from_mapping(options),
+        options=options,  # the fields given; the others as the checkpoint's run was scored
         progress_bar=False,
         trust=trust,
     )

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "SAFE_GLOBALS",
+    "SCORING_KEY",
     "TRUST_ENV",
     "CheckpointError",
     "allowlisted",
@@ -30,11 +31,14 @@ __all__ = [
     "datamodule_state",
     "file_sha256",
     "load_checkpoint",
+    "recorded_scoring",
     "training_cameras",
     "trusted_checkpoints",
 ]
 
 TRUST_ENV = "FOLDLAB_TRUST_CHECKPOINTS"
+#: In a checkpoint written by ``foldlab fit``: the scoring fields of its config's ``evaluate_args``.
+SCORING_KEY = "foldlab_scoring"
 #: What an untrusted checkpoint may hold besides tensors and plain containers (torch's weights_only set).
 #: foldlab's own checkpoints (``foldlab fit``, a TCNModule saved by Lightning) need nothing more; a path given
 #: as a ``pathlib`` object to the data module's ``root`` or ``cache_dir`` is pickled as one of these, and
@@ -92,6 +96,12 @@ def training_cameras(ckpt: dict[str, Any]) -> list[str] | None:
     if isinstance(cams, list | tuple) and cams:
         return [str(c) for c in cams]
     return None
+
+
+def recorded_scoring(ckpt: dict[str, Any]) -> dict[str, Any]:
+    """How the run that wrote ``ckpt`` scores it (``foldlab fit``'s ``evaluate_args``); {} if not recorded."""
+    record = ckpt.get(SCORING_KEY)
+    return {str(k): v for k, v in record.items()} if isinstance(record, dict) else {}
 
 
 def check_weights(model: torch.nn.Module, state_dict: dict[str, torch.Tensor], path: Path) -> int:

@@ -32,6 +32,7 @@ from foldlab.checkpoint import (
     datamodule_state,
     file_sha256,
     load_checkpoint,
+    recorded_scoring,
     training_cameras,
     trusted_checkpoints,
 )
@@ -66,6 +67,7 @@ class EmbedderInfo:
     weights_checked: int = 0  # tensors compared with the checkpoint's state_dict
     datamodule: dict[str, Any] = field(default_factory=dict)  # the data module's hparams (root, seed, ...)
     datamodule_state: dict[str, Any] = field(default_factory=dict)  # its state_dict() (cameras, experts)
+    scoring: dict[str, Any] = field(default_factory=dict)  # how the run scores it (its evaluate_args)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -324,4 +326,5 @@ def _info_of(
         weights_checked=checked,
         datamodule=dm,
         datamodule_state=datamodule_state(ckpt),
+        scoring=recorded_scoring(ckpt),
     )

@@ -39,6 +39,8 @@ __all__ = [
     "load_index_for",
     "open_model",
     "open_session",
+    "resolve_options",
+    "scoring_record",
     "select_cameras",
     "session_for",
 ]
@@ -122,6 +124,30 @@ class ScoringOptions:
         d["aligner"] = jsonable(self.aligner_spec())
         d["fusion"] = jsonable(self.fusion)
         return d
+
+
+STEP_FIELDS = ("max_step", "free_step", "step_penalty")
+
+
+def scoring_record(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The scoring fields of a config's ``evaluate_args``, as plain data: what a checkpoint of the run records
+    (:data:`foldlab.checkpoint.SCORING_KEY`), so that it is scored that way unless told otherwise."""
+    names = {f.name for f in fields(ScoringOptions)}
+    return {k: jsonable(v) for k, v in values.items() if k in names and v is not None}
+
+
+def resolve_options(
+    given: Mapping[str, Any] | None, recorded: Mapping[str, Any] | None, cls: type = ScoringOptions
+) -> Any:
+    """The scoring options of a checkpoint (a ``cls``): each field the caller gave, else what the run that
+    wrote the checkpoint was scored with (``recorded``), else the default. An aligner given replaces the
+    recorded one together with its step options (``max_step``, ...), which belong to it."""
+    given = {k: v for k, v in (given or {}).items() if v is not None}
+    names = {f.name for f in fields(cls)}
+    recorded = {k: v for k, v in (recorded or {}).items() if k in names}  # a newer foldlab's extras: ignored
+    if "aligner" in given:
+        recorded = {k: v for k, v in recorded.items() if k not in STEP_FIELDS}
+    return cls.from_mapping({**recorded, **given})
 
 
 @dataclass
@@ -284,8 +310,10 @@ def session_for(
     progress_bar_enabled: bool | None = None,
 ) -> Session:
     """A session on a loaded embedder and dataset: embed the experts (cached) of the chosen cameras and
-    build the estimator. ``streams`` is the number of input cameras, checked against ``camera_names``."""
-    options = options or ScoringOptions()
+    build the estimator. ``streams`` is the number of input cameras, checked against ``camera_names``.
+    Without ``options``, the checkpoint's run's scoring (else the defaults)."""
+    if options is None:
+        options = resolve_options(None, getattr(getattr(embedder, "info", None), "scoring", None))
     embedder.check_cameras(list(index.cameras), what=f"dataset {index.root}")
     picked = select_cameras(index.cameras, camera_names, streams)
     experts = index.expert_demos()
@@ -334,22 +362,27 @@ def open_session(
     streams: int | None = None,
     device: str = "cpu",
     cache_dir: str | Path | None = None,
-    options: ScoringOptions | None = None,
+    options: ScoringOptions | Mapping[str, Any] | None = None,
     progress_bar: bool | None = None,
     trust: bool | None = None,
+    options_class: type = ScoringOptions,
 ) -> Session:
     """Load ``ckpt`` (safely: see :meth:`foldlab.embed.Embedder.from_checkpoint` and ``trust``), read the
     experts of ``data`` (default: the training dataset recorded in the checkpoint), embed them (cached) and
     build the progress estimator for ``streams`` input cameras (named by ``camera_names``).
 
-    ``ckpt`` may also be an exported bundle folder (``foldlab export``): its experts and options come with it,
-    so ``data``, ``experts_file`` and ``options`` do not apply."""
+    ``options``: a :class:`ScoringOptions` is used as it is; a mapping (or None) gives only some fields, and
+    the others are the ones the checkpoint's run was scored with (:func:`resolve_options`; an
+    ``options_class`` instance). ``ckpt`` may also be an exported bundle folder (``foldlab export``): its
+    experts and options come with it, so ``data``, ``experts_file`` and ``options`` do not apply."""
     if is_bundle(ckpt):
         return _bundle_session(ckpt, camera_names, streams)
     embedder, index = open_model(
         ckpt, data=data, experts_file=experts_file, device=device, cache_dir=cache_dir, trust=trust
     )
     assert index is not None  # required=True: load_index_for raised otherwise
+    if not isinstance(options, ScoringOptions):
+        options = resolve_options(options, embedder.info.scoring, options_class)
     return session_for(
         embedder,
         index,

@@ -75,6 +75,15 @@ def _cli_class() -> type:
             )
             parser.link_arguments("data.image_size", "model.image_size")
 
+        def instantiate_classes(self) -> None:
+            super().instantiate_classes()
+            # The checkpoints remember how the config scores the run (the scoring fields of evaluate_args),
+            # so that `foldlab evaluate/monitor/export` and `foldlab.load` score it that way by default.
+            from foldlab.session import scoring_record
+
+            cfg = self.config[self.subcommand] if self.subcommand else self.config
+            self.model.scoring_record = scoring_record(cfg.get("evaluate_args") or {})
+
         def before_predict(self) -> None:
             from foldlab.callbacks import EmbeddingWriter
 

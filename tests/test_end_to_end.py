@@ -82,6 +82,16 @@ def test_fit_trains_checkpoints_and_evaluates(tmp_path, tiny_dataset):
     state = torch.load(ckpts / "last.ckpt", map_location="cpu", weights_only=False)
     assert state["global_step"] == 6
     assert state["hyper_parameters"]["image_size"] == 32  # linked from data.image_size
+    # The checkpoint remembers how the config scores the run, and is scored that way unless told otherwise.
+    from foldlab.session import open_session
+
+    run_scoring = yaml.safe_load((REPO / "configs" / "quickstart.yaml").read_text())["evaluate_args"]
+    assert state["foldlab_scoring"] == run_scoring  # aligner, fusion, coordinate: all scoring fields
+    session = open_session(ckpts / "last.ckpt", progress_bar=False)
+    assert session.options.aligner_spec() == run_scoring["aligner"]
+    assert session.estimator.aligner.free_step == run_scoring["aligner"]["free_step"]
+    told = open_session(ckpts / "last.ckpt", options={"coordinate": "time"}, progress_bar=False)
+    assert told.options.coordinate == "time" and told.options.aligner_spec() == run_scoring["aligner"]
     metrics = json.loads((tmp_path / "runs" / "evaluation" / "metrics.json").read_text())
     assert metrics["checkpoint"]["global_step"] in (3, 6)
     assert "nominal" in (tmp_path / "runs" / "evaluation" / "report.md").read_text()

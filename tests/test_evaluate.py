@@ -474,6 +474,33 @@ def test_evaluate_after_fit_scores_the_run_s_test_split(tiny_ckpt: Path, tmp_pat
     assert result["dataset"]["demos"] == len(TEST_DEMOS) and result["options"]["aligner"]["max_step"] == 3
 
 
+@needs_progress
+def test_evaluate_command_scores_as_the_checkpoint_records(
+    tiny_ckpt: Path, bar_dataset: Path, tmp_path: Path
+) -> None:
+    import argparse
+
+    from foldlab.checkpoint import SCORING_KEY
+    from foldlab.commands import evaluate as cmd
+
+    state = torch.load(tiny_ckpt, map_location="cpu", weights_only=False)
+    steps = {"name": "progress_dtw", "max_step": 5, "free_step": 1, "step_penalty": 0.3}
+    run = {"aligner": steps, "fusion": "mean"}
+    state[SCORING_KEY] = run
+    recorded = tmp_path / "recorded.ckpt"
+    torch.save(state, recorded)
+    parser = argparse.ArgumentParser()
+    cmd.configure(parser)
+    quick = ["--data", str(bar_dataset), "--no-plots", "--probe-demos", "0", "--alarm-rate", "0"]
+    assert cmd.run(parser.parse_args(["--ckpt", str(recorded), "--out", str(tmp_path / "a"), *quick])) == 0
+    saved = json.loads((tmp_path / "a" / "metrics.json").read_text())["options"]
+    assert saved["aligner"] == run["aligner"] and saved["fusion"] == "mean"  # nothing given: the run's
+    told = ["--ckpt", str(recorded), "--out", str(tmp_path / "b"), "--fusion", "paper", "--max-step", "2"]
+    assert cmd.run(parser.parse_args([*told, *quick])) == 0
+    saved = json.loads((tmp_path / "b" / "metrics.json").read_text())["options"]
+    assert saved["fusion"] == "paper" and saved["aligner"] == {**run["aligner"], "max_step": 2}
+
+
 def test_evaluate_command_bad_inputs(tmp_path: Path, tiny_ckpt: Path, capsys) -> None:
     import argparse
 

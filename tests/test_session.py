@@ -133,6 +133,25 @@ def test_scoring_options_record_and_reject_unknown_keys() -> None:
     assert issubclass(EvaluationError, SessionError)
 
 
+def test_options_not_given_are_the_ones_the_checkpoint_s_run_was_scored_with() -> None:
+    from foldlab.evaluate.options import EvalOptions
+    from foldlab.session import ScoringOptions, resolve_options, scoring_record
+
+    steps = {"name": "progress_dtw", "max_step": 6, "free_step": 2}
+    run = {"aligner": steps, "coordinate": "time", "out": "x"}  # out: not a scoring field
+    recorded = scoring_record(run)
+    assert recorded == {"aligner": steps, "coordinate": "time"}
+    assert resolve_options(None, recorded).aligner_spec() == run["aligner"]
+    both = resolve_options({"fusion": "median", "max_step": 3}, recorded)
+    assert both.fusion == "median" and both.coordinate == "time" and both.aligner_spec()["max_step"] == 3
+    # An aligner given replaces the recorded one and the step options that went with it.
+    other = resolve_options({"aligner": "dtw"}, {**recorded, "max_step": 4})
+    assert other.aligner_spec() == "dtw" and other.max_step is None
+    # A record without the field, or from a newer foldlab with fields this one does not know.
+    assert resolve_options({}, {"coordinate": "time", "future_field": 1}, EvalOptions).split == "test"
+    assert resolve_options({}, {}) == ScoringOptions()
+
+
 # ----------------------------------------------------------------------------------- plugins from Python
 
 PLUGIN = """

@@ -51,11 +51,10 @@ def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         apply_threads(args)
-        from foldlab.evaluate.harness import EvalOptions, evaluate_checkpoint
+        from foldlab.evaluate.harness import evaluate_checkpoint
 
         options = options_from_args(
             args,
-            EvalOptions,
             split=args.split,
             limit=args.limit,
             plots=not args.no_plots,
@@ -70,8 +69,8 @@ def run(args: argparse.Namespace) -> int:
             device=args.device,
             experts_file=args.experts,
             cache_dir=args.cache_dir,
-            options=options,
             trust=trust_of(args),
+            **options,
         )
         out = (
             Path(args.out)
@@ -85,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             print(text.split("\n## Every baseline")[0].rstrip())
             print(
                 f"\nwritten: {out / 'metrics.json'}, {out / 'report.md'}, {out / 'per_demo.csv'}"
-                + (", progress_<demo>.png" if options.plots else "")
+                + (", progress_<demo>.png" if options["plots"] else "")
             )
         return 0
 

@@ -132,9 +132,9 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--aligner",
         type=registry_spec,
-        default="progress_dtw",
         help=f"aligner: {_choices(ALIGNERS)}; a name or a mapping such as '{{name: dtw, "
-        "step_pattern: symmetric2}' (default: progress_dtw, the paper's)",
+        "step_pattern: symmetric2}' (default: the one the checkpoint's run was scored with, its config's "
+        "evaluate_args; else progress_dtw, the paper's). Every scoring option left out is the run's",
     )
     g.add_argument(
         "--max-step", type=int, metavar="N", help="the aligner's bounded step in expert frames (paper: 10)"
@@ -156,22 +156,19 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--fusion",
         type=registry_spec,
-        default="paper",
-        help=f"expert fusion: {_choices(FUSIONS)}; a name or a mapping (default: paper)",
+        help=f"expert fusion: {_choices(FUSIONS)}; a name or a mapping (default: the run's, else paper)",
     )
     g.add_argument(
         "--camera-fusion",
-        default="per_camera",
-        help=f"multi-camera fusion: {', '.join(CAMERA_FUSIONS)} (default: per_camera, each camera aligned "
-        "to the experts' same camera and fused with the experts; mean averages the cameras' embeddings "
-        "first)",
+        help=f"multi-camera fusion: {', '.join(CAMERA_FUSIONS)} (default: the run's, else per_camera, each "
+        "camera aligned to the experts' same camera and fused with the experts; mean averages the cameras' "
+        "embeddings first)",
     )
     g.add_argument(
         "--coordinate",
-        default="arc_length",
-        help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; default: arc_length, "
-        "flat while an expert pauses; time is the paper's j/(M-1)), or expert_labels (the experts' own "
-        "progress.csv)",
+        help=f"expert progress coordinate: {', '.join(COORDINATES)} (label-free; default: the run's, else "
+        "arc_length, flat while an expert pauses; time is the paper's j/(M-1)), or expert_labels (the "
+        "experts' own progress.csv)",
     )
     g.add_argument(
         "--band",
@@ -223,22 +220,20 @@ def open_alarm(session: Any, args: argparse.Namespace) -> Any:
     return alarm
 
 
-def options_from_args(args: argparse.Namespace, cls: type | None = None, **extra: Any) -> Any:
-    """The scoring options (a :class:`foldlab.session.ScoringOptions`, or ``cls``) the command line gives."""
-    from foldlab.session import ScoringOptions
-
-    cls = cls or ScoringOptions
-    return cls(
-        aligner=args.aligner,
-        fusion=args.fusion,
-        max_step=args.max_step,
-        free_step=args.free_step,
-        step_penalty=args.step_penalty,
-        cameras=args.camera_fusion,
-        coordinate=args.coordinate,
-        band=args.band,
-        **extra,
-    )
+def options_from_args(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
+    """The scoring options the command line gives (only those given: the session fills the others with the
+    checkpoint's run's, :func:`foldlab.session.resolve_options`), plus ``extra`` fields."""
+    given = {
+        "aligner": args.aligner,
+        "fusion": args.fusion,
+        "max_step": args.max_step,
+        "free_step": args.free_step,
+        "step_penalty": args.step_penalty,
+        "cameras": args.camera_fusion,
+        "coordinate": args.coordinate,
+        "band": args.band,
+    }
+    return {**{k: v for k, v in given.items() if v is not None}, **extra}
 
 
 def apply_threads(args: argparse.Namespace) -> None:

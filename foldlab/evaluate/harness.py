@@ -70,18 +70,21 @@ def evaluate_checkpoint(
 ) -> dict[str, Any]:
     """Evaluate a checkpoint on a dataset; writes the outputs under ``out`` (default:
     ``<ckpt dir>/../evaluation``)
-    and returns the ``metrics.json`` content. ``option_kwargs`` set :class:`EvalOptions` fields."""
-    options = options or EvalOptions.from_mapping(option_kwargs)
+    and returns the ``metrics.json`` content. ``option_kwargs`` set :class:`EvalOptions` fields; the scoring
+    fields not given are the ones the checkpoint's run was scored with (``foldlab fit``'s
+    ``evaluate_args``)."""
     session = open_session(
         ckpt,
         data=data,
         experts_file=experts_file,
         device=device,
         cache_dir=cache_dir,
-        options=options,
-        progress_bar=options.progress_bar,
+        options=options if options is not None else option_kwargs,
+        progress_bar=options.progress_bar if options is not None else option_kwargs.get("progress_bar"),
         trust=trust,
+        options_class=EvalOptions,
     )
+    options = session.options
     if out is None:
         out = Path(ckpt).expanduser().resolve().parent.parent / "evaluation"
     return evaluate_session(session, out, options)

@@ -342,3 +342,9 @@ class TCNModule(L.LightningModule):
         origins = [plugin_origin(registry.resolve_spec(spec)[0] if isinstance(spec, (str, Mapping)) else spec)
                    for registry, spec in specs]
         checkpoint[CHECKPOINT_KEY] = [o for o in origins if o is not None]
+        # How the run's config scores it (set by foldlab's CLI): the default scoring of this checkpoint.
+        from foldlab.checkpoint import SCORING_KEY
+
+        record = getattr(self, "scoring_record", None)
+        if record:
+            checkpoint[SCORING_KEY] = dict(record)

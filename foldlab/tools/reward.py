@@ -26,7 +26,7 @@ import numpy as np
 from foldlab.embed import CameraMismatchError, Embedder
 from foldlab.errors import FoldlabError
 from foldlab.progress import ProgressEstimator, ProgressStream
-from foldlab.session import ScoringOptions, open_session
+from foldlab.session import open_session
 
 __all__ = ["ProgressReward", "ProgressRewardWrapper", "make_wrapper_class"]  # noqa: F822 - lazy, see __getattr__
 
@@ -44,7 +44,8 @@ class ProgressReward:
         scale: multiplies the reward.
         camera_names: the training cameras the observations show, in order (default: all of them).
         data, experts_file, device, cache_dir, trust: as for :func:`foldlab.session.open_session`.
-        **options: :class:`foldlab.session.ScoringOptions` fields (aligner, fusion, max_step, ...).
+        **options: :class:`foldlab.session.ScoringOptions` fields (aligner, fusion, max_step, ...); those
+            not given are the ones the checkpoint's run was scored with.
     """
 
     def __init__(
@@ -75,7 +76,7 @@ class ProgressReward:
                 camera_names=camera_names,
                 device=device,
                 cache_dir=cache_dir,
-                options=ScoringOptions.from_mapping(options),
+                options=options,  # those given; the others as the checkpoint's run was scored
                 progress_bar=False,
                 trust=trust,
             )
