@@ -391,6 +391,7 @@ def test_bad_input_is_named(rng, call, message):
             r"free_step: expected an integer from 0 to max_step \(3\)",
         ),
         (lambda: ProgressDTW(free_step=1.5), "free_step: expected an integer"),
+        (lambda: ProgressDTW(free_step="two"), r"free_step: .* got 'two'"),
         (lambda: ProgressDTW(step_penalty=-0.1), "step_penalty: expected a finite number >= 0"),
         (lambda: ProgressDTW(step_penalty="high"), r"step_penalty: .* got 'high'"),
         (lambda: ProgressDTW(step_penalty=float("inf")), "step_penalty: expected a finite number"),

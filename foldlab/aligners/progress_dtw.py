@@ -81,7 +81,11 @@ class ProgressDTW(Aligner):
         self.max_step = int(max_step)
         if free_step is None:
             free_step = self.max_step
-        if isinstance(free_step, bool) or int(free_step) != free_step or not 0 <= free_step <= self.max_step:
+        try:
+            whole = not isinstance(free_step, bool) and int(free_step) == free_step
+        except (TypeError, ValueError):
+            whole = False
+        if not whole or not 0 <= free_step <= self.max_step:
             raise FoldlabError(
                 f"free_step: expected an integer from 0 to max_step ({self.max_step}) or null; "
                 f"got {free_step!r}"
