@@ -883,47 +883,12 @@ def _progress_first_row(lc, row, open_begin):
 
 
 @njit(cache=True, nogil=True, inline="never")
-def _add_window(lc, lo, hi, out):
-    # out[j] = lc[j] + min(lo[j], hi[j]): the recursion's row, the window's two runs read in place.
-    for j in range(lc.shape[0]):
-        u = lo[j]
-        v = hi[j]
-        out[j] = lc[j] + (u if u <= v else v)
-
-
-@njit(cache=True, nogil=True, inline="never")
-def _min_penalised(lo, hi, pen, out):
-    # out[j] = min(out[j], min(lo[j], hi[j]) + pen): the steps of one length beyond the free ones, back
-    # and forward (min(a, b) + p == min(a + p, b + p) exactly: rounding is monotone).
-    for j in range(out.shape[0]):
-        u = lo[j]
-        v = hi[j]
-        c = (u if u <= v else v) + pen
-        o = out[j]
-        out[j] = o if o <= c else c
-
-
-@njit(cache=True, nogil=True, inline="never")
-def _add_costs(lc, out):
-    for j in range(lc.shape[0]):
-        out[j] = lc[j] + out[j]
-
-
-@njit(cache=True, nogil=True)
 def _progress_padded_row(lc, table, k, prev, p, s, f, lam, out):
     """``out = lc + min(free window minimum, penalised steps)`` for the cells at padded positions
     ``p .. p + M - 1`` of the previous row ``prev`` (``s`` infinities around each expert), whose sparse
-    ``table`` (runs of ``k``, over windows of ``2 f + 1``) was built over ``prev``."""
-    m = lc.shape[0]
-    lo = table[p - f : p - f + m]
-    hi = table[p + f - k + 1 : p + f - k + 1 + m]
-    if s == f:
-        _add_window(lc, lo, hi, out)
-        return
-    _pair_min(lo, hi, out, m)
-    for d in range(f + 1, s + 1):
-        _min_penalised(prev[p - d : p - d + m], prev[p + d : p + d + m], lam * (d - f), out)
-    _add_costs(lc, out)
+    ``table`` (runs of ``k``, over windows of ``2 f + 1``) was built over ``prev``. Its own function, so that
+    LLVM sees plain arrays and vectorises (in-line, the buffer returned by sparse_table hid which is read)."""
+    _finish_row_in(lc, table, k, 2 * f + 1, prev, p, s, f, lam, out)
 
 
 @njit(cache=True, nogil=True)
@@ -965,11 +930,12 @@ def _min_penalised_in(lo, hi, pen, out):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _finish_row_in(lc, tab, k, w, src, s, f, lam, out):
-    # The row from the free window's sparse table ``tab`` (runs of ``k``) and, beyond the free steps,
-    # the penalised ones read from the previous row ``src`` (padded by ``s``).
+def _finish_row_in(lc, tab, k, w, src, p, s, f, lam, out):
+    # The row of the cells at padded positions p .. p + M - 1 of the previous row ``src`` (``s`` infinities
+    # around each expert), from the free window's sparse table ``tab`` (runs of ``k``) and, beyond the free
+    # steps, the penalised ones read from ``src``.
     m = lc.shape[0]
-    b = s - f
+    b = p - f
     lo = tab[b : b + m]
     hi = tab[b + w - k : b + w - k + m]
     if s == f:
@@ -977,7 +943,7 @@ def _finish_row_in(lc, tab, k, w, src, s, f, lam, out):
         return
     _pair_min_in(lo, hi, out, m)
     for d in range(f + 1, s + 1):
-        _min_penalised_in(src[s - d : s - d + m], src[s + d : s + d + m], lam * (d - f), out)
+        _min_penalised_in(src[p - d : p - d + m], src[p + d : p + d + m], lam * (d - f), out)
     for j in range(m):
         out[j] = lc[j] + out[j]
 
@@ -996,7 +962,7 @@ def _progress_row(i, lc, D, s, f, lam, open_begin, buf_a, buf_b):
     out = D[i, s : s + m]
     w = 2 * f + 1
     if w == 1:
-        _finish_row_in(lc, src, 1, w, src, s, f, lam, out)  # no table: the window is the cell
+        _finish_row_in(lc, src, 1, w, src, s, s, f, lam, out)  # no table: the window is the cell
         return
     n = src.shape[0]
     _pair_min_in(src, src[1:], buf_a, n - 1)
@@ -1010,9 +976,9 @@ def _progress_row(i, lc, D, s, f, lam, open_begin, buf_a, buf_b):
         in_b = not in_b
         k *= 2
     if in_b:
-        _finish_row_in(lc, buf_b, k, w, src, s, f, lam, out)
+        _finish_row_in(lc, buf_b, k, w, src, s, s, f, lam, out)
     else:
-        _finish_row_in(lc, buf_a, k, w, src, s, f, lam, out)
+        _finish_row_in(lc, buf_a, k, w, src, s, s, f, lam, out)
 
 
 @njit(cache=True, nogil=True)
