@@ -53,6 +53,11 @@ class SessionError(FoldlabError):
     """A session that cannot be opened as asked (no dataset, no experts, a bad option)."""
 
 
+# The aligner's step options that ScoringOptions carries, with the type the aligner takes each as: they belong
+# to the aligner they are applied to (an aligner given drops the recorded ones).
+STEP_FIELDS: dict[str, type] = {"max_step": int, "free_step": int, "step_penalty": float}
+
+
 @dataclass
 class ScoringOptions:
     """How progress is scored; recorded beside every result.
@@ -111,8 +116,7 @@ class ScoringOptions:
 
     def step_options(self) -> dict[str, Any]:
         """The step options given (not None), as the aligner takes them."""
-        kinds = {"max_step": int, "free_step": int, "step_penalty": float}
-        return {k: kind(getattr(self, k)) for k, kind in kinds.items() if getattr(self, k) is not None}
+        return {k: kind(getattr(self, k)) for k, kind in STEP_FIELDS.items() if getattr(self, k) is not None}
 
     def scoring(self) -> ScoringOptions:
         """Only the scoring fields (a subclass's extra fields dropped)."""
@@ -124,9 +128,6 @@ class ScoringOptions:
         d["aligner"] = jsonable(self.aligner_spec())
         d["fusion"] = jsonable(self.fusion)
         return d
-
-
-STEP_FIELDS = ("max_step", "free_step", "step_penalty")
 
 
 def scoring_record(values: Mapping[str, Any]) -> dict[str, Any]:
