@@ -3,7 +3,8 @@
 # in every seed on the training look (0.48 vs 0.42) but stopped the shifted look from learning (val 0.35 vs 0.83).
 #   small  a quarter of the images, rectangles of 1-5 % of the image (smaller than the shifted look's shirt)
 #   rare   a tenth of the images, the ninth round's rectangles
-# Its plain runs are sweep/looks_seeds.
+# Its plain runs are sweep/looks_seeds. README "Training", tenth round, has the `small` trials (not adopted);
+# the `rare` ones were not run.
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/erase_mild_seeds.yaml     # run it twice at once for two workers
 base: ../quickstart.yaml

@@ -1,6 +1,7 @@
 # Issue 11, tenth round: the quickstart trained and scored on still frames, each camera video replaced by its
 # centred temporal median over `window` frames (moving arms fade, what stays put remains), seeds 0, 1, 2 on both
-# looks. Its plain runs are sweep/looks_seeds. Write the four datasets first:
+# looks. Its plain runs are sweep/looks_seeds; README "Training", tenth round, has the results (not adopted; the
+# 9-frame shifted trials were not run). Write the four datasets first:
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   python benchmarks/median_frames.py data/synth-default data/synth-med9 --window 9
 #   python benchmarks/median_frames.py data/synth-shifted60 data/synth-shifted60-med9 --window 9
