@@ -49,16 +49,20 @@ def main() -> None:
     ds = load_dataset(src)  # checks the layout, names what is wrong
     if args.dst.exists():
         raise SystemExit(f"{args.dst}: exists; give a new folder")
+    # The index already knows each camera's file and the demo's rate; a frame-folder camera would be copied
+    # unfiltered below, so it is refused up front.
+    videos = [(demo, path) for demo in ds.demos.values() for path in demo.cameras.values()]
+    frames_dirs = [str(path) for _, path in videos if Path(path).suffix.lower() != ".mp4"]
+    if frames_dirs:
+        raise SystemExit(f"{src}: only mp4 cameras are filtered; these are not: {', '.join(frames_dirs[:3])}")
     tmp = args.dst.with_name(args.dst.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     shutil.copytree(src, tmp, ignore=shutil.ignore_patterns("*.mp4"))
-    videos = sorted(src.glob("*/*.mp4"))
-    for i, video in enumerate(videos):
+    for i, (demo, video) in enumerate(videos):
         frames = read_frames(video)  # RGB
-        fps = cv2.VideoCapture(str(video)).get(cv2.CAP_PROP_FPS) or 10.0
         h, w = frames.shape[1:3]
-        writer = cv2.VideoWriter(str(tmp / video.parent.name / video.name), cv2.VideoWriter_fourcc(*"mp4v"),
-                                 fps, (w, h))
+        writer = cv2.VideoWriter(str(tmp / Path(video).relative_to(src)), cv2.VideoWriter_fourcc(*"mp4v"),
+                                 float(demo.fps), (w, h))
         for frame in temporal_median(frames, args.window):
             writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
         writer.release()
