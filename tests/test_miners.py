@@ -242,6 +242,24 @@ def test_eps_boundary_is_inclusive_despite_float32_rounding() -> None:
     assert dict(zip(got.anchor.tolist(), got.negative.tolist(), strict=True))[0] == 2
 
 
+@pytest.mark.parametrize("seed", CASES[:20])
+def test_a_negative_window_leaves_the_frames_between_eps_and_it_out(seed: int) -> None:
+    """``min_negative``: positives are unchanged, negatives are only the frames beyond it, and the mined
+    triplets and metrics are the brute-force reference's over those sets (frames in between: neither)."""
+    emb, demo, time = random_case(seed)
+    d = ref_dist(emb.tolist())
+    pos, _ = ref_sets(demo.tolist(), time.tolist(), 0.5)
+    _, neg = ref_sets(demo.tolist(), time.tolist(), 1.0)
+    got = SemiHardMiner(fallback="hardest").mine(emb, demo, time, eps=0.5, margin=1.0, min_negative=1.0)
+    assert sorted(as_list(got)) == sorted(ref_semi_hard(d, pos, neg, 1.0, fallback="hardest"))
+    want = ref_metrics(d, pos, neg, 1.0)["frac_pos_closer"]
+    assert got.metrics["frac_pos_closer"].item() == pytest.approx(want)
+    assert all(abs(time[a] - time[n]) > 1.0 for a, _, n in as_list(got))
+    same = SemiHardMiner(fallback="hardest").mine(emb, demo, time, eps=0.5, margin=1.0, min_negative=0.5)
+    plain = SemiHardMiner(fallback="hardest").mine(emb, demo, time, eps=0.5, margin=1.0)
+    assert as_list(same) == as_list(plain)  # a window equal to eps is the paper's negatives
+
+
 def test_random_miner_draws_valid_triplets_reproducibly() -> None:
     emb, demo, time = random_case(3)
     pos, neg = ref_sets(demo.tolist(), time.tolist(), 1.0)
@@ -315,6 +333,8 @@ def test_bad_inputs_are_clear_errors() -> None:
         m.mine(torch.zeros(4, 2), torch.zeros(4), torch.zeros(3), eps=1.0, margin=0.2)
     with pytest.raises(ValueError, match="margin must be"):
         m.mine(torch.zeros(4, 2), torch.zeros(4), torch.zeros(4), eps=1.0, margin=0.0)
+    with pytest.raises(ValueError, match=r"min_negative \(seconds\) must be a finite number >= eps \(1.0\)"):
+        m.mine(torch.zeros(4, 2), torch.zeros(4), torch.zeros(4), eps=1.0, margin=0.2, min_negative=0.5)
     with pytest.raises(ValueError, match="NaN"):
         m.set_progress(float("nan"))
 

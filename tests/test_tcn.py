@@ -302,3 +302,29 @@ def test_bad_batches_and_arguments_are_clear_errors(data) -> None:
         TCN(model.model.backbone, model.model.head)(torch.zeros(2, 1, 32, 32))
     with pytest.raises(KeyError, match="not registered"):
         TCNModule(**dict(TINY, miner="semi_hardd"))
+    with pytest.raises(ValueError, match=r"min_negative_seconds must be .* >= eps_seconds \(0.5\)"):
+        TCNModule(**dict(TINY, min_negative_seconds=0.25))
+
+
+def test_a_negative_window_trains_on_far_negatives_and_validates_both_ways(data) -> None:
+    """``min_negative_seconds``: every mined negative lies beyond the window, and validation logs the
+    paper's ``frac_pos_closer_all`` beside the window's own, which counts fewer (farther) negatives."""
+    L.seed_everything(0)
+    model = TCNModule(**dict(TINY, min_negative_seconds=2.0))
+    seen: list[torch.Tensor] = []
+    mine = model.miner.mine
+
+    def spy(embeddings, demo, time, **kw):
+        got = mine(embeddings, demo, time, **kw)
+        seen.append((time[got.anchor] - time[got.negative]).abs())
+        return got
+
+    model.miner.mine = spy
+    t = trainer(max_steps=6, limit_val_batches=3)
+    t.fit(model, loader(data["train"]), loader(data["val"]))
+    gaps = torch.cat(seen)
+    assert gaps.numel() > 0 and bool((gaps > 2.0).all()), gaps.min()
+    logged = t.validate(model, loader(data["val"]), verbose=False)[0]
+    assert 0.0 <= logged["val/frac_pos_closer_all"] <= logged["val/frac_pos_closer"], logged
+    plain = trainer(limit_val_batches=3).validate(TCNModule(**TINY), loader(data["val"]), verbose=False)[0]
+    assert "val/frac_pos_closer_all" not in plain

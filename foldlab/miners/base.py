@@ -3,7 +3,9 @@
 Definitions (DESIGN.md §3), for anchor ``a`` over a batch of B frames:
 
 * positives ``P(a)``: same demo, ``|t' - t| <= eps`` seconds, any camera, excluding ``a`` itself;
-* negatives ``N(a)``: same demo, ``|t' - t| > eps`` (frames of other demos are neither);
+* negatives ``N(a)``: same demo, ``|t' - t| > eps`` (frames of other demos are neither); with
+  ``min_negative`` (seconds, >= eps), ``|t' - t| > min_negative``: the frames in between are neither, so
+  that the embedding is not asked to tell apart moments too close for the task's state to have changed;
 * ``d`` = squared Euclidean distance, computed in float32;
 * an anchor is *valid* when it has at least one positive and one negative; other anchors are never mined.
 
@@ -84,13 +86,18 @@ def pairwise_sq_distances(embeddings: torch.Tensor) -> torch.Tensor:
     return d.float()
 
 
-def pair_masks(demo: torch.Tensor, time: torch.Tensor, eps: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, B) boolean masks ``(positive, negative)`` from demo ids and times in seconds."""
+def pair_masks(
+    demo: torch.Tensor, time: torch.Tensor, eps: float, min_negative: float | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, B) boolean masks ``(positive, negative)`` from demo ids and times in seconds.
+
+    ``min_negative`` (default ``eps``): a negative is more than this many seconds from its anchor."""
     same = demo[:, None] == demo[None, :]
     dt = (time[:, None].double() - time[None, :].double()).abs()
     near = dt <= eps + TIME_TOLERANCE
+    far = ~near if min_negative is None else dt > min_negative + TIME_TOLERANCE
     eye = torch.eye(demo.numel(), dtype=torch.bool, device=demo.device)
-    return same & near & ~eye, same & ~near
+    return same & near & ~eye, same & far
 
 
 def training_metrics(
@@ -142,7 +149,12 @@ def view_metrics(
 
 
 def _check_inputs(
-    embeddings: torch.Tensor, demo: torch.Tensor, time: torch.Tensor, eps: float, margin: float
+    embeddings: torch.Tensor,
+    demo: torch.Tensor,
+    time: torch.Tensor,
+    eps: float,
+    margin: float,
+    min_negative: float | None = None,
 ) -> None:
     if embeddings.ndim != 2:
         raise FoldlabError(f"miner: embeddings must be (B, d); got shape {tuple(embeddings.shape)}")
@@ -157,6 +169,10 @@ def _check_inputs(
         raise FoldlabError(f"miner: eps (seconds) must be a finite number >= 0; got {eps!r}")
     if not (margin > 0 and math.isfinite(margin)):
         raise FoldlabError(f"miner: margin must be a finite number > 0; got {margin!r}")
+    if min_negative is not None and not (math.isfinite(min_negative) and min_negative >= eps):
+        raise FoldlabError(
+            f"miner: min_negative (seconds) must be a finite number >= eps ({eps}); got {min_negative!r}"
+        )
 
 
 class Miner:
@@ -189,12 +205,20 @@ class Miner:
 
     @torch.no_grad()
     def mine(
-        self, embeddings: torch.Tensor, demo: torch.Tensor, time: torch.Tensor, *, eps: float, margin: float
+        self,
+        embeddings: torch.Tensor,
+        demo: torch.Tensor,
+        time: torch.Tensor,
+        *,
+        eps: float,
+        margin: float,
+        min_negative: float | None = None,
     ) -> Triplets:
-        """Mine triplets from a batch: embeddings (B, d), demo (B,) ids, time (B,) seconds."""
-        _check_inputs(embeddings, demo, time, eps, margin)
+        """Mine triplets from a batch: embeddings (B, d), demo (B,) ids, time (B,) seconds; negatives are
+        more than ``min_negative`` seconds from their anchor (default ``eps``: every frame not a positive)."""
+        _check_inputs(embeddings, demo, time, eps, margin, min_negative)
         dist = pairwise_sq_distances(embeddings.detach())
-        pos, neg = pair_masks(demo.to(dist.device), time.to(dist.device), eps)
+        pos, neg = pair_masks(demo.to(dist.device), time.to(dist.device), eps, min_negative)
         anchor, positive, negative = self.select(dist, pos, neg, margin=margin)
         metrics = training_metrics(dist, pos, neg, margin)
         metrics["num_triplets"] = torch.tensor(float(anchor.numel()), device=dist.device)

@@ -20,7 +20,14 @@ from lightning.pytorch.utilities import rank_zero_warn
 from torch import nn
 
 from foldlab.errors import FoldlabError
-from foldlab.miners.base import Miner, Triplets, pairwise_sq_distances, view_metrics
+from foldlab.miners.base import (
+    Miner,
+    Triplets,
+    pair_masks,
+    pairwise_sq_distances,
+    training_metrics,
+    view_metrics,
+)
 from foldlab.models.head import EmbeddingHead
 from foldlab.models.losses import LossTerms, weighted_triplet_margin_loss
 from foldlab.registry import BACKBONES, MINERS, BackboneSpec, MinerSpec
@@ -125,6 +132,11 @@ class TCNModule(L.LightningModule):
         miner: a ``MINERS`` spec (``"semi_hard"``, or a mapping with its options).
         margin: the triplet margin alpha on squared distances (Table 2: 0.2).
         eps_seconds: max |dt| between an anchor and a positive, in seconds (Table 2: 3 s).
+        min_negative_seconds: min |dt| between an anchor and a negative, in seconds (>= ``eps_seconds``);
+            ``None`` (the paper's) makes every frame of the demo that is not a positive a negative. Frames
+            between the two are left out, so that moments too close for the task's state to have changed
+            (where mainly the arms moved) are not pushed apart. Validation then also logs
+            ``val/frac_pos_closer_all`` with the paper's negatives, comparable with runs without it.
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
@@ -158,6 +170,7 @@ class TCNModule(L.LightningModule):
         miner: MinerSpec = "semi_hard",
         margin: float = 0.2,
         eps_seconds: float = 3.0,
+        min_negative_seconds: float | None = None,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         lr_schedule: str = "constant",
@@ -176,6 +189,13 @@ class TCNModule(L.LightningModule):
             raise FoldlabError(f"TCNModule: margin must be > 0; got {margin!r}")
         if not (eps_seconds >= 0 and math.isfinite(eps_seconds)):
             raise FoldlabError(f"TCNModule: eps_seconds must be >= 0; got {eps_seconds!r}")
+        if min_negative_seconds is not None and not (
+            math.isfinite(min_negative_seconds) and min_negative_seconds >= eps_seconds
+        ):
+            raise FoldlabError(
+                f"TCNModule: min_negative_seconds must be a number of seconds >= eps_seconds "
+                f"({eps_seconds}), or null for the paper's negatives; got {min_negative_seconds!r}"
+            )
         if not (lr > 0):
             raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
         if lr_schedule not in LR_SCHEDULES:
@@ -233,9 +253,12 @@ class TCNModule(L.LightningModule):
     def _step(self, batch: Mapping[str, torch.Tensor], stage: str) -> torch.Tensor:
         self._check_batch(batch)
         embeddings = self.model(batch["images"])
+        eps, margin = float(self.hparams.eps_seconds), float(self.hparams.margin)
+        window = self.hparams.get("min_negative_seconds")
+        # passed only when set, so that a plugin miner overriding mine() without the option still runs
+        extra = {} if window is None else {"min_negative": float(window)}
         triplets = self.miner.mine(
-            embeddings.detach(), batch["demo"], batch["time"],
-            eps=float(self.hparams.eps_seconds), margin=float(self.hparams.margin),
+            embeddings.detach(), batch["demo"], batch["time"], eps=eps, margin=margin, **extra
         )
         terms = self.loss_terms
         if terms.cross_view_weight != 1.0:
@@ -252,9 +275,11 @@ class TCNModule(L.LightningModule):
             loss = loss + tcc
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
         if not train:  # which part fails: time on one view, or matching views (miners.base.view_metrics)
-            parts = view_metrics(
-                pairwise_sq_distances(embeddings), batch["demo"], batch["time"], batch["camera"]
-            )
+            dist = pairwise_sq_distances(embeddings)
+            parts = view_metrics(dist, batch["demo"], batch["time"], batch["camera"])
+            if window is not None:  # the paper's negatives too: comparable with runs without the window
+                pos, neg = pair_masks(batch["demo"], batch["time"], eps)
+                parts["frac_pos_closer_all"] = training_metrics(dist, pos, neg, margin)["frac_pos_closer"]
             logs.update({f"{stage}/{k}": v.float() for k, v in parts.items()})
         for key, value in logs.items():
             self.log(
