@@ -2,15 +2,17 @@
 # looks. A negative 0.6 s from its anchor differs from it mostly by the arms' pose (the cloth has barely moved),
 # so the paper's negatives (every frame more than eps away) teach the embedding the arms; leaving out those
 # closer than the window asks it to tell apart only moments between which the task's state has changed. Its
-# plain runs are sweep/looks_seeds; README "Training", eleventh round, has the results.
+# plain runs are sweep/looks_seeds; README "Training", eleventh round, has the results (there each window ran as
+# a study of its own: runs/sweeps/negatives_1s, negatives_15s and, for 2 s, negatives_seeds).
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/negatives_seeds.yaml     # run it twice at once for two workers
 base: ../quickstart.yaml
 space:
   negatives:
     map:
+      beyond_1s: {model.min_negative_seconds: 1.0}
+      beyond_1.5s: {model.min_negative_seconds: 1.5}
       beyond_2s: {model.min_negative_seconds: 2.0}
-      beyond_3s: {model.min_negative_seconds: 3.0}
   look:
     map:
       default: {data.root: data/synth-default}
