@@ -136,7 +136,8 @@ class TCNModule(L.LightningModule):
             ``None`` (the paper's) makes every frame of the demo that is not a positive a negative. Frames
             between the two are left out, so that moments too close for the task's state to have changed
             (where mainly the arms moved) are not pushed apart. Validation then also logs
-            ``val/frac_pos_closer_all`` with the paper's negatives, comparable with runs without it.
+            ``val/frac_pos_closer_all`` with the paper's negatives, comparable with runs without it; the
+            window's own ``val/frac_pos_closer`` saturates near 1, so monitor ``..._all`` to pick checkpoints.
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
