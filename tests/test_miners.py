@@ -46,13 +46,15 @@ def ref_nearest(d: list[list[float]], a: int, cands: list[int]) -> int:
 
 
 def ref_semi_hard(d, pos, neg, margin, difficulty=0.0, fallback="skip", positives="hardest"):
+    """``margin``: a number, or a function (anchor, negative) -> that pair's margin (a graded margin)."""
+    m = margin if callable(margin) else lambda a, n: margin
     out = []
     for a in range(len(d)):
         if not pos[a] or not neg[a]:
             continue
         for p in sorted(pos[a]) if positives == "all" else [ref_hardest_pos(d, a, pos[a])]:
             dap = d[a][p]
-            window = [n for n in neg[a] if dap - difficulty * margin < d[a][n] < dap + margin]
+            window = [n for n in neg[a] if dap - difficulty * m(a, n) < d[a][n] < dap + m(a, n)]
             if window:
                 out.append((a, p, ref_nearest(d, a, window)))
             elif fallback == "hardest":
@@ -69,13 +71,14 @@ def ref_batch_hard(d, pos, neg):
 
 
 def ref_metrics(d, pos, neg, margin):
+    m = margin if callable(margin) else lambda a, n: margin
     semi, closer, valid = 0, 0, 0
     for a in range(len(d)):
         if not pos[a] or not neg[a]:
             continue
         valid += 1
         dap = d[a][ref_hardest_pos(d, a, pos[a])]
-        semi += sum(dap < d[a][n] < dap + margin for n in neg[a])
+        semi += sum(dap < d[a][n] < dap + m(a, n) for n in neg[a])
         closer += dap < min(d[a][n] for n in neg[a])
     return {
         "semi_hard_triplets": semi,
@@ -260,6 +263,36 @@ def test_a_negative_window_leaves_the_frames_between_eps_and_it_out(seed: int) -
     assert as_list(same) == as_list(plain)  # a window equal to eps is the paper's negatives
 
 
+@pytest.mark.parametrize("seed", CASES[:20])
+def test_a_graded_margin_asks_negatives_near_in_time_for_less(seed: int) -> None:
+    """``graded_margin``: (anchor, negative) has the margin ``margin * min(1, |dt| / graded_margin)``; the
+    miner selects with it (any curriculum, either positives rule) as the brute-force reference does, and the
+    triplets carry each one's margin for the loss."""
+    emb, demo, time = random_case(seed)
+    d = ref_dist(emb.tolist())
+    pos, neg = ref_sets(demo.tolist(), time.tolist(), 0.5)
+    t = time.tolist()
+
+    def graded(a: int, n: int) -> float:
+        return 2.0 * min(1.0, abs(t[a] - t[n]) / 2.0)
+
+    for positives, difficulty in (("hardest", 0.0), ("all", 0.5)):
+        miner = SemiHardMiner(fallback="hardest", positives=positives, schedule="constant",
+                              difficulty_start=difficulty)
+        got = miner.mine(emb, demo, time, eps=0.5, margin=2.0, graded_margin=2.0)
+        want = ref_semi_hard(d, pos, neg, graded, difficulty, fallback="hardest", positives=positives)
+        assert sorted(as_list(got)) == sorted(want)
+        expected = [graded(a, n) for a, _, n in as_list(got)]
+        assert got.margin is not None and got.margin.tolist() == pytest.approx(expected)
+        semi = ref_metrics(d, pos, neg, graded)["semi_hard_triplets"]
+        assert got.metrics["semi_hard_triplets"].item() == semi
+    # a graded margin no longer than eps gives every negative (|dt| > eps) the full margin: the paper's
+    full = SemiHardMiner().mine(emb, demo, time, eps=0.5, margin=2.0, graded_margin=0.5)
+    plain = SemiHardMiner().mine(emb, demo, time, eps=0.5, margin=2.0)
+    assert as_list(full) == as_list(plain) and plain.margin is None
+    assert bool((full.margin == 2.0).all())
+
+
 def test_random_miner_draws_valid_triplets_reproducibly() -> None:
     emb, demo, time = random_case(3)
     pos, neg = ref_sets(demo.tolist(), time.tolist(), 1.0)
@@ -333,8 +366,10 @@ def test_bad_inputs_are_clear_errors() -> None:
         m.mine(torch.zeros(4, 2), torch.zeros(4), torch.zeros(3), eps=1.0, margin=0.2)
     with pytest.raises(ValueError, match="margin must be"):
         m.mine(torch.zeros(4, 2), torch.zeros(4), torch.zeros(4), eps=1.0, margin=0.0)
-    with pytest.raises(ValueError, match=r"min_negative \(seconds\) must be a finite number >= eps \(1.0\)"):
+    with pytest.raises(ValueError, match=r"min_negative must be a finite number of seconds >= eps \(1.0\)"):
         m.mine(torch.zeros(4, 2), torch.zeros(4), torch.zeros(4), eps=1.0, margin=0.2, min_negative=0.5)
+    with pytest.raises(ValueError, match=r"graded_margin must be a finite number of seconds > 0.*got 0.0"):
+        m.mine(torch.zeros(4, 2), torch.zeros(4), torch.zeros(4), eps=1.0, margin=0.2, graded_margin=0.0)
     with pytest.raises(ValueError, match="NaN"):
         m.set_progress(float("nan"))
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import lightning as L
 import pytest
 import torch
@@ -285,6 +287,10 @@ def test_triplet_loss_values() -> None:
     assert loss.item() == pytest.approx(0.475)
     loss.backward()
     assert emb.grad[2].abs().sum() == 0 and emb.grad[3].abs().sum() > 0
+    # a graded margin's triplets carry their own margins, which replace the scalar one
+    graded = Triplets(trip.anchor, trip.positive, trip.negative, margin=torch.tensor([3.5, 0.0]))
+    # [1 - 4 + 3.5]_+ = 0.5; [1 - 0.25 + 0]_+ = 0.75; mean 0.625
+    assert triplet_margin_loss(emb, graded, 0.2).item() == pytest.approx(0.625)
     empty = Triplets(*(torch.zeros(0, dtype=torch.long),) * 3)
     zero = triplet_margin_loss(emb, empty, 0.2)
     assert zero.item() == 0 and zero.requires_grad
@@ -296,7 +302,7 @@ def test_bad_batches_and_arguments_are_clear_errors(data) -> None:
         model.training_step(data["val"][0], 0)
     with pytest.raises(KeyError, match=r"lacks \['time'\]"):
         model.training_step({k: v for k, v in data["val"][0].items() if k != "time"}, 0)
-    with pytest.raises(ValueError, match="margin must be > 0"):
+    with pytest.raises(ValueError, match="TCNModule: margin must be a finite number > 0; got 0.0"):
         TCNModule(**dict(TINY, margin=0.0))
     with pytest.raises(ValueError, match="images must be"):
         TCN(model.model.backbone, model.model.head)(torch.zeros(2, 1, 32, 32))
@@ -304,6 +310,35 @@ def test_bad_batches_and_arguments_are_clear_errors(data) -> None:
         TCNModule(**dict(TINY, miner="semi_hardd"))
     with pytest.raises(ValueError, match=r"min_negative_seconds must be .* >= eps_seconds \(0.5\)"):
         TCNModule(**dict(TINY, min_negative_seconds=0.25))
+    with pytest.raises(ValueError, match=r"TCNModule: graded_margin_seconds must be .* > 0.*got -1"):
+        TCNModule(**dict(TINY, graded_margin_seconds=-1))
+
+
+def test_a_graded_margin_trains_each_triplet_with_its_own_margin(data) -> None:
+    """``graded_margin_seconds``: the mined triplets' margins are ``margin * min(1, |dt| / W)``, and the
+    training loss is the hinge with those margins, not the constant one."""
+    L.seed_everything(0)
+    model = TCNModule(**dict(TINY, margin=0.4, graded_margin_seconds=2.0))
+    seen: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
+    mine = model.miner.mine
+
+    def spy(embeddings, demo, time, **kw):
+        got = mine(embeddings, demo, time, **kw)
+        seen.append((embeddings, got, (time[got.anchor] - time[got.negative]).abs()))
+        return got
+
+    model.miner.mine = spy
+    batch = data["train"][0]
+    loss = model.training_step(batch, 0)
+    embeddings, got, gaps = seen[-1]
+    assert len(got) > 0 and got.margin is not None
+    torch.testing.assert_close(got.margin, 0.4 * (gaps / 2.0).clamp(max=1.0))
+    assert float(got.margin.min()) < 0.4  # some negatives are nearer than 2 s: a smaller margin
+    torch.testing.assert_close(loss, triplet_margin_loss(embeddings, got, 123.0))
+    assert not torch.allclose(loss, triplet_margin_loss(embeddings, replace(got, margin=None), 0.4))
+    t = trainer(max_steps=3, limit_val_batches=2)
+    t.fit(model, loader(data["train"]), loader(data["val"]))
+    assert all(s[1].margin is not None for s in seen)
 
 
 def test_a_negative_window_trains_on_far_negatives_and_validates_both_ways(data) -> None:

@@ -6,6 +6,9 @@ Definitions (DESIGN.md §3), for anchor ``a`` over a batch of B frames:
 * negatives ``N(a)``: same demo, ``|t' - t| > eps`` (frames of other demos are neither); with
   ``min_negative`` (seconds, >= eps), ``|t' - t| > min_negative``: the frames in between are neither, so
   that the embedding is not asked to tell apart moments too close for the task's state to have changed;
+* margins: ``margin`` for every (anchor, negative); with ``graded_margin`` (seconds),
+  ``margin * min(1, |t_n - t_a| / graded_margin)``: a negative close in time need only be a little farther
+  than the positive, one far in time the full margin (:func:`pair_margins`);
 * ``d`` = squared Euclidean distance, computed in float32;
 * an anchor is *valid* when it has at least one positive and one negative; other anchors are never mined.
 
@@ -44,8 +47,10 @@ __all__ = [
     "TIME_TOLERANCE",
     "Miner",
     "Triplets",
+    "check_mining_options",
     "hardest_negative",
     "hardest_positive",
+    "pair_margins",
     "pair_masks",
     "pairwise_sq_distances",
     "training_metrics",
@@ -58,12 +63,14 @@ TIME_TOLERANCE = 1e-4  # seconds; far below any frame period, above float32 roun
 
 @dataclass
 class Triplets:
-    """Mined triplets as batch indices (each (K,) int64) and the batch's training metrics."""
+    """Mined triplets as batch indices (each (K,) int64), the batch's training metrics and, with a graded
+    margin, each triplet's own margin ((K,) float32; ``None``: the loss's scalar margin for all)."""
 
     anchor: torch.Tensor
     positive: torch.Tensor
     negative: torch.Tensor
     metrics: dict[str, torch.Tensor] = field(default_factory=dict)
+    margin: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return int(self.anchor.numel())
@@ -100,10 +107,22 @@ def pair_masks(
     return same & near & ~eye, same & far
 
 
+def pair_margins(time: torch.Tensor, margin: float, graded_margin: float) -> torch.Tensor:
+    """(B, B) float32 margins ``margin * min(1, |dt| / graded_margin)`` from times in seconds.
+
+    Why: the paper's margin asks a negative 0.6 s from its anchor, which differs from it mostly by the arms'
+    pose, to be as far as one a whole step away. Graded, fine timing stays in the embedding (a near negative
+    is still farther than the positive) as a small distance, and changes of the task's state are large ones.
+    """
+    dt = (time[:, None].double() - time[None, :].double()).abs()
+    return (margin * (dt / graded_margin).clamp(max=1.0)).float()
+
+
 def training_metrics(
-    dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, margin: float
+    dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, margin: float | torch.Tensor
 ) -> dict[str, torch.Tensor]:
-    """The paper's monitored metrics (module docstring) from distances and masks."""
+    """The paper's monitored metrics (module docstring) from distances and masks; ``margin`` a number or
+    (B, B) per-pair margins."""
     valid = pos.any(1) & neg.any(1)
     d_ap = torch.where(pos, dist, -math.inf).amax(1)
     d_an = torch.where(neg, dist, math.inf).amin(1)
@@ -148,14 +167,38 @@ def view_metrics(
     return out
 
 
-def _check_inputs(
-    embeddings: torch.Tensor,
-    demo: torch.Tensor,
-    time: torch.Tensor,
+def check_mining_options(
     eps: float,
     margin: float,
     min_negative: float | None = None,
+    graded_margin: float | None = None,
+    *,
+    owner: str = "miner",
+    names: dict[str, str] | None = None,
 ) -> None:
+    """Raise a :class:`FoldlabError` for an invalid eps, margin, negative window or graded margin.
+
+    One check for the miner's arguments and the model's options alike: ``owner`` starts the message and
+    ``names`` maps each argument to the option's name as the user wrote it (``{"eps": "eps_seconds"}``).
+    """
+    name = {key: key for key in ("eps", "margin", "min_negative", "graded_margin")} | (names or {})
+    if not (eps >= 0 and math.isfinite(eps)):
+        raise FoldlabError(f"{owner}: {name['eps']} must be a finite number of seconds >= 0; got {eps!r}")
+    if not (margin > 0 and math.isfinite(margin)):
+        raise FoldlabError(f"{owner}: {name['margin']} must be a finite number > 0; got {margin!r}")
+    if min_negative is not None and not (math.isfinite(min_negative) and min_negative >= eps):
+        raise FoldlabError(
+            f"{owner}: {name['min_negative']} must be a finite number of seconds >= {name['eps']} ({eps}), "
+            f"or null for the paper's negatives; got {min_negative!r}"
+        )
+    if graded_margin is not None and not (math.isfinite(graded_margin) and graded_margin > 0):
+        raise FoldlabError(
+            f"{owner}: {name['graded_margin']} must be a finite number of seconds > 0, or null for the "
+            f"paper's constant margin; got {graded_margin!r}"
+        )
+
+
+def _check_inputs(embeddings: torch.Tensor, demo: torch.Tensor, time: torch.Tensor) -> None:
     if embeddings.ndim != 2:
         raise FoldlabError(f"miner: embeddings must be (B, d); got shape {tuple(embeddings.shape)}")
     b = embeddings.shape[0]
@@ -165,14 +208,6 @@ def _check_inputs(
                 f"miner: {name} must be ({b},) like the embeddings' batch; got "
                 f"{tuple(t.shape)}"
             )
-    if not (eps >= 0 and math.isfinite(eps)):
-        raise FoldlabError(f"miner: eps (seconds) must be a finite number >= 0; got {eps!r}")
-    if not (margin > 0 and math.isfinite(margin)):
-        raise FoldlabError(f"miner: margin must be a finite number > 0; got {margin!r}")
-    if min_negative is not None and not (math.isfinite(min_negative) and min_negative >= eps):
-        raise FoldlabError(
-            f"miner: min_negative (seconds) must be a finite number >= eps ({eps}); got {min_negative!r}"
-        )
 
 
 class Miner:
@@ -194,9 +229,12 @@ class Miner:
         self.progress = min(1.0, max(0.0, fraction))
 
     def select(
-        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
+        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float | torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Return (anchor, positive, negative) index tensors from (B, B) distances and masks."""
+        """Return (anchor, positive, negative) index tensors from (B, B) distances and masks.
+
+        ``margin`` is a number, or with a graded margin a (B, B) tensor: row ``a``, column ``n`` is the
+        margin of (a, ., n)."""
         raise NotImplementedError(f"{type(self).__name__} must implement select() or mine()")
 
     def extra_metrics(self) -> dict[str, float]:
@@ -213,18 +251,26 @@ class Miner:
         eps: float,
         margin: float,
         min_negative: float | None = None,
+        graded_margin: float | None = None,
     ) -> Triplets:
         """Mine triplets from a batch: embeddings (B, d), demo (B,) ids, time (B,) seconds; negatives are
-        more than ``min_negative`` seconds from their anchor (default ``eps``: every frame not a positive)."""
-        _check_inputs(embeddings, demo, time, eps, margin, min_negative)
+        more than ``min_negative`` seconds from their anchor (default ``eps``: every frame not a positive);
+        with ``graded_margin`` each (anchor, negative) has its own margin (:func:`pair_margins`), which the
+        miner selects with and the returned triplets carry for the loss."""
+        _check_inputs(embeddings, demo, time)
+        check_mining_options(eps, margin, min_negative, graded_margin)
         dist = pairwise_sq_distances(embeddings.detach())
-        pos, neg = pair_masks(demo.to(dist.device), time.to(dist.device), eps, min_negative)
-        anchor, positive, negative = self.select(dist, pos, neg, margin=margin)
-        metrics = training_metrics(dist, pos, neg, margin)
+        time = time.to(dist.device)
+        pos, neg = pair_masks(demo.to(dist.device), time, eps, min_negative)
+        margins = margin if graded_margin is None else pair_margins(time, margin, graded_margin)
+        anchor, positive, negative = self.select(dist, pos, neg, margin=margins)
+        metrics = training_metrics(dist, pos, neg, margins)
         metrics["num_triplets"] = torch.tensor(float(anchor.numel()), device=dist.device)
         for key, value in self.extra_metrics().items():
             metrics[key] = torch.as_tensor(value, dtype=torch.float32, device=dist.device)
-        return Triplets(anchor.long(), positive.long(), negative.long(), metrics)
+        anchor, positive, negative = anchor.long(), positive.long(), negative.long()
+        per = None if graded_margin is None else margins[anchor, negative]
+        return Triplets(anchor, positive, negative, metrics, per)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"

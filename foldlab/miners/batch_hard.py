@@ -15,7 +15,7 @@ class BatchHardMiner(Miner):
     """For every valid anchor: ``p* = argmax d(a, p)``, ``n* = argmin d(a, n)`` (lowest index on ties)."""
 
     def select(
-        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
+        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float | torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         anchor = valid_anchors(pos, neg).nonzero()[:, 0]
         p_star, _ = hardest_positive(dist, pos)

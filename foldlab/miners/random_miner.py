@@ -31,7 +31,7 @@ class RandomMiner(Miner):
         return torch.rand(shape, device=device, generator=self._generator)
 
     def select(
-        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
+        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float | torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         anchor = valid_anchors(pos, neg).nonzero()[:, 0]
         # argmax of uniform scores restricted to a mask = a uniform draw from the mask (vectorised).

@@ -92,7 +92,7 @@ class SemiHardMiner(Miner):
         return self.difficulty_start + (self.difficulty_end - self.difficulty_start) * ramp
 
     def select(
-        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float
+        self, dist: torch.Tensor, pos: torch.Tensor, neg: torch.Tensor, *, margin: float | torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         valid = valid_anchors(pos, neg)
         if self.positives == "all":  # every (anchor, positive) pair, anchor-major
@@ -103,8 +103,8 @@ class SemiHardMiner(Miner):
             positive = hardest_positive(dist, pos)[0][anchor]
         d_ap = dist[anchor, positive]
         row, nmask = dist[anchor], neg[anchor]  # (K, B): each pair's distances to its anchor's negatives
-        lower = d_ap - self.difficulty * margin
-        window = nmask & (row > lower[:, None]) & (row < (d_ap + margin)[:, None])
+        m = margin[anchor] if isinstance(margin, torch.Tensor) else margin  # (K, B) when graded
+        window = nmask & (row > d_ap[:, None] - self.difficulty * m) & (row < d_ap[:, None] + m)
         negative = torch.where(window, row, math.inf).argmin(1)
         has = window.any(1)
         if self.fallback == "hardest":

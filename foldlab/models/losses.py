@@ -51,7 +51,8 @@ def weighted_triplet_margin_loss(
         return embeddings.float().sum() * 0.0
     x = embeddings.float()
     a, p, n = x[triplets.anchor], x[triplets.positive], x[triplets.negative]
-    hinge = torch.relu((a - p).pow(2).sum(-1) - (a - n).pow(2).sum(-1) + margin)
+    m = margin if triplets.margin is None else triplets.margin.to(x.device)  # a graded margin's own
+    hinge = torch.relu((a - p).pow(2).sum(-1) - (a - n).pow(2).sum(-1) + m)
     other = camera[triplets.anchor] != camera[triplets.positive]
     w = torch.where(other, float(cross_view_weight), 1.0).to(hinge.dtype)
     return (w * hinge).sum() / w.sum()

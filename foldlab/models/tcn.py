@@ -23,6 +23,7 @@ from foldlab.errors import FoldlabError
 from foldlab.miners.base import (
     Miner,
     Triplets,
+    check_mining_options,
     pair_masks,
     pairwise_sq_distances,
     training_metrics,
@@ -55,7 +56,8 @@ _register_spec_types()
 
 
 def triplet_margin_loss(embeddings: torch.Tensor, triplets: Triplets, margin: float) -> torch.Tensor:
-    """``mean [d(a, p) - d(a, n) + margin]_+`` over the triplets, d = squared Euclidean (float32).
+    """``mean [d(a, p) - d(a, n) + margin]_+`` over the triplets, d = squared Euclidean (float32); the
+    triplets' own margins where they carry them (a graded margin), else ``margin``.
 
     With no triplet the result is ``0 * sum(embeddings)``: zero, yet connected to every parameter, so
     that DDP's gradient all-reduce still sees all of them.
@@ -66,7 +68,8 @@ def triplet_margin_loss(embeddings: torch.Tensor, triplets: Triplets, margin: fl
     a, p, n = x[triplets.anchor], x[triplets.positive], x[triplets.negative]
     d_ap = (a - p).pow(2).sum(-1)
     d_an = (a - n).pow(2).sum(-1)
-    return torch.relu(d_ap - d_an + margin).mean()
+    m = margin if triplets.margin is None else triplets.margin.to(x.device)
+    return torch.relu(d_ap - d_an + m).mean()
 
 
 class TCN(nn.Module):
@@ -138,6 +141,11 @@ class TCNModule(L.LightningModule):
             (where mainly the arms moved) are not pushed apart. Validation then also logs
             ``val/frac_pos_closer_all`` with the paper's negatives, comparable with runs without it; the
             window's own ``val/frac_pos_closer`` saturates near 1, so monitor ``..._all`` to pick checkpoints.
+        graded_margin_seconds: ``None`` (the paper's) gives every negative the full ``margin``; a number W
+            gives a negative |dt| seconds from its anchor the margin ``margin * min(1, |dt| / W)``: a moment
+            just beyond eps must still be farther than the positive, but only a little, while one a step
+            away (W or more) must be the full margin farther. Fine timing stays, as small distances; what
+            dominates the embedding is what changes over W (:func:`foldlab.miners.base.pair_margins`).
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
@@ -172,6 +180,7 @@ class TCNModule(L.LightningModule):
         margin: float = 0.2,
         eps_seconds: float = 3.0,
         min_negative_seconds: float | None = None,
+        graded_margin_seconds: float | None = None,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         lr_schedule: str = "constant",
@@ -186,17 +195,11 @@ class TCNModule(L.LightningModule):
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
-        if not (margin > 0 and math.isfinite(margin)):
-            raise FoldlabError(f"TCNModule: margin must be > 0; got {margin!r}")
-        if not (eps_seconds >= 0 and math.isfinite(eps_seconds)):
-            raise FoldlabError(f"TCNModule: eps_seconds must be >= 0; got {eps_seconds!r}")
-        if min_negative_seconds is not None and not (
-            math.isfinite(min_negative_seconds) and min_negative_seconds >= eps_seconds
-        ):
-            raise FoldlabError(
-                f"TCNModule: min_negative_seconds must be a number of seconds >= eps_seconds "
-                f"({eps_seconds}), or null for the paper's negatives; got {min_negative_seconds!r}"
-            )
+        check_mining_options(
+            eps_seconds, margin, min_negative_seconds, graded_margin_seconds, owner="TCNModule",
+            names={"eps": "eps_seconds", "min_negative": "min_negative_seconds",
+                   "graded_margin": "graded_margin_seconds"},
+        )
         if not (lr > 0):
             raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
         if lr_schedule not in LR_SCHEDULES:
@@ -256,8 +259,11 @@ class TCNModule(L.LightningModule):
         embeddings = self.model(batch["images"])
         eps, margin = float(self.hparams.eps_seconds), float(self.hparams.margin)
         window = self.hparams.get("min_negative_seconds")
-        # passed only when set, so that a plugin miner overriding mine() without the option still runs
+        graded = self.hparams.get("graded_margin_seconds")
+        # passed only when set, so that a plugin miner overriding mine() without the options still runs
         extra = {} if window is None else {"min_negative": float(window)}
+        if graded is not None:
+            extra["graded_margin"] = float(graded)
         triplets = self.miner.mine(
             embeddings.detach(), batch["demo"], batch["time"], eps=eps, margin=margin, **extra
         )
