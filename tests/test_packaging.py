@@ -104,6 +104,37 @@ def test_both_shipped_configs_parse(name, capsys, monkeypatch, tmp_path) -> None
     assert printed["trainer"]["max_steps"] == shipped["trainer"]["max_steps"]
 
 
+@pytest.mark.parametrize("name", sorted(p.stem for p in (REPO / "configs" / "sweep").glob("*.yaml")))
+def test_every_shipped_sweep_sets_only_options_that_exist(name, capsys, monkeypatch, tmp_path) -> None:
+    """A packaged sweep loads, and its trials' configs parse as ``fit`` configs: the first trial's with every
+    other point's overrides laid over it, so that a misspelt or removed option in any point fails here, not
+    an hour into a study."""
+    from foldlab.sweep import load_sweep
+    from foldlab.sweep.configs import apply_overrides, trial_config
+    from foldlab.train import run_lightning
+
+    spec = load_sweep(configs_dir() / "sweep" / f"{name}.yaml", output_dir=str(tmp_path / "out"))
+    space = spec.space
+    points = space.points() if space.is_grid else [{p.name: p.values[0] if p.values else p.low
+                                                   for p in space.params}]
+    config = trial_config(spec, points[0], tmp_path / "trial")
+    for point in points[1:]:
+        config = apply_overrides(config, space.overrides(point))
+    path = tmp_path / "trial.yaml"
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["foldlab"])
+    with pytest.raises(SystemExit) as done:
+        run_lightning(["fit", "--config", str(path), "--print_config"])
+    assert done.value.code in (None, 0)
+    printed = yaml.safe_load(capsys.readouterr().out)
+    for key, value in space.overrides(points[-1]).items():  # the last point's values are what was parsed
+        node = printed
+        for part in key.split("."):
+            node = node["init_args"][part] if part not in node and "init_args" in node else node[part]
+        assert node == value or value is None or isinstance(value, (dict, list)), (key, node, value)
+
+
 def test_paper_yaml_states_what_the_paper_states() -> None:
     """Tables 1-2, Fig. 5 and Algorithm 1, as README's "paper.yaml against the paper" lists them."""
     cfg = yaml.safe_load((configs_dir() / "paper.yaml").read_text())
