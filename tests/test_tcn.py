@@ -343,7 +343,8 @@ def test_a_graded_margin_trains_each_triplet_with_its_own_margin(data) -> None:
 
 def test_a_negative_window_trains_on_far_negatives_and_validates_both_ways(data) -> None:
     """``min_negative_seconds``: every mined negative lies beyond the window, and validation logs the
-    paper's ``frac_pos_closer_all`` beside the window's own, which counts fewer (farther) negatives."""
+    paper's ``frac_pos_closer`` (what checkpoints are picked by) beside the window's own, which counts fewer
+    (farther) negatives."""
     L.seed_everything(0)
     model = TCNModule(**dict(TINY, min_negative_seconds=2.0))
     seen: list[torch.Tensor] = []
@@ -360,6 +361,10 @@ def test_a_negative_window_trains_on_far_negatives_and_validates_both_ways(data)
     gaps = torch.cat(seen)
     assert gaps.numel() > 0 and bool((gaps > 2.0).all()), gaps.min()
     logged = t.validate(model, loader(data["val"]), verbose=False)[0]
-    assert 0.0 <= logged["val/frac_pos_closer_all"] <= logged["val/frac_pos_closer"], logged
-    plain = trainer(limit_val_batches=3).validate(TCNModule(**TINY), loader(data["val"]), verbose=False)[0]
-    assert "val/frac_pos_closer_all" not in plain
+    assert 0.0 <= logged["val/frac_pos_closer"] <= logged["val/frac_pos_closer_window"], logged
+    # the same weights without the window: the same val/frac_pos_closer (the paper's negatives), no _window
+    paper = TCNModule(**TINY)
+    paper.load_state_dict(model.state_dict())
+    plain = trainer(limit_val_batches=3).validate(paper, loader(data["val"]), verbose=False)[0]
+    assert plain["val/frac_pos_closer"] == pytest.approx(logged["val/frac_pos_closer"])
+    assert "val/frac_pos_closer_window" not in plain

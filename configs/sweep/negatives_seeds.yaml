@@ -24,7 +24,7 @@ space:
       2: {seed_everything: 2, data.seed: 2}
 seeds: seed
 evaluate: {split: test}
-objective: {metric: val/frac_pos_closer_all, direction: maximize}
+objective: {metric: val/frac_pos_closer, direction: maximize}   # the paper's negatives, whatever the window
 study_name: negatives_seeds
 heartbeat: {interval: 30, grace: 120}
 logger: csv

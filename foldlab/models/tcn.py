@@ -138,9 +138,9 @@ class TCNModule(L.LightningModule):
         min_negative_seconds: min |dt| between an anchor and a negative, in seconds (>= ``eps_seconds``);
             ``None`` (the paper's) makes every frame of the demo that is not a positive a negative. Frames
             between the two are left out, so that moments too close for the task's state to have changed
-            (where mainly the arms moved) are not pushed apart. Validation then also logs
-            ``val/frac_pos_closer_all`` with the paper's negatives, comparable with runs without it; the
-            window's own ``val/frac_pos_closer`` saturates near 1, so monitor ``..._all`` to pick checkpoints.
+            (where mainly the arms moved) are not pushed apart. ``val/frac_pos_closer`` is still measured
+            with the paper's negatives, comparable with runs without the window and what checkpoints are
+            picked by; the window's own, which saturates near 1, is ``val/frac_pos_closer_window``.
         graded_margin_seconds: ``None`` (the paper's) gives every negative the full ``margin``; a number W
             gives a negative |dt| seconds from its anchor the margin ``margin * min(1, |dt| / W)``: a moment
             just beyond eps must still be farther than the positive, but only a little, while one a step
@@ -284,9 +284,10 @@ class TCNModule(L.LightningModule):
         if not train:  # which part fails: time on one view, or matching views (miners.base.view_metrics)
             dist = pairwise_sq_distances(embeddings)
             parts = view_metrics(dist, batch["demo"], batch["time"], batch["camera"])
-            if window is not None:  # the paper's negatives too: comparable with runs without the window
+            if window is not None:  # frac_pos_closer stays the paper's (comparable, what checkpoints go by)
                 pos, neg = pair_masks(batch["demo"], batch["time"], eps)
-                parts["frac_pos_closer_all"] = training_metrics(dist, pos, neg, margin)["frac_pos_closer"]
+                parts["frac_pos_closer_window"] = triplets.metrics["frac_pos_closer"]
+                parts["frac_pos_closer"] = training_metrics(dist, pos, neg, margin)["frac_pos_closer"]
             logs.update({f"{stage}/{k}": v.float() for k, v in parts.items()})
         for key, value in logs.items():
             self.log(
