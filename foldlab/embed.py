@@ -320,7 +320,7 @@ def _info_of(
         global_step=ckpt.get("global_step"),
         epoch=ckpt.get("epoch"),
         image_size=int(image_size),
-        dim=hp.get("embedding_dim") or hp.get("dim"),
+        dim=getattr(model, "output_dim", None) or hp.get("embedding_dim") or hp.get("dim"),  # 2 d: a guide
         cameras=training_cameras(ckpt),
         device=str(device),
         weights_checked=checked,

@@ -293,7 +293,8 @@ MINERS = Registry("miners", {
     "random": "foldlab.miners.random_miner",
 })
 ALIGNERS = Registry("aligners", {"dtw": "foldlab.aligners.dtw", "open_end_dtw": "foldlab.aligners.dtw",
-                                 "progress_dtw": "foldlab.aligners.progress_dtw"})
+                                 "progress_dtw": "foldlab.aligners.progress_dtw",
+                                 "guided_dtw": "foldlab.aligners.guided_dtw"})
 FUSIONS = Registry("fusions", dict.fromkeys(("paper", "weighted", "mean", "median", "best"),
                                             "foldlab.fusion.experts"))
 REGISTRIES: dict[str, Registry] = {r.name: r for r in (BACKBONES, MINERS, ALIGNERS, FUSIONS)}

@@ -314,6 +314,42 @@ def test_bad_batches_and_arguments_are_clear_errors(data) -> None:
         TCNModule(**dict(TINY, graded_margin_seconds=-1))
 
 
+def test_a_guide_head_trains_on_far_negatives_beside_the_main_one(data) -> None:
+    """``guide_negative_seconds``: the embedding is ``[main | guide]``; the main half is mined with the
+    paper's negatives, the guide half only with negatives beyond its window, and the loss is their sum."""
+    L.seed_everything(0)
+    model = TCNModule(**dict(TINY, guide_negative_seconds=2.0))
+    d = TINY["embedding_dim"]
+    assert model.output_dim == 2 * d
+    calls: list[tuple[torch.Tensor, dict, Triplets]] = []
+    mine = model.miner.mine
+
+    def spy(embeddings, demo, time, **kw):
+        got = mine(embeddings, demo, time, **kw)
+        calls.append((embeddings, kw, got))
+        return got
+
+    model.miner.mine = spy
+    batch = data["train"][0]
+    loss = model.training_step(batch, 0)
+    (main, main_kw, main_t), (guide, guide_kw, guide_t) = calls[-2:]
+    full = model.model.embed(batch["images"])
+    torch.testing.assert_close(main, full[:, :d])
+    torch.testing.assert_close(guide, full[:, d:])
+    assert "min_negative" not in main_kw and guide_kw["min_negative"] == 2.0
+    gaps = (batch["time"][guide_t.anchor] - batch["time"][guide_t.negative]).abs()
+    assert gaps.numel() > 0 and bool((gaps > 2.0).all())
+    both = triplet_margin_loss(main, main_t, 0.2) + triplet_margin_loss(guide, guide_t, 0.2)  # TINY margin
+    torch.testing.assert_close(loss, both)
+    torch.testing.assert_close(full[:, d:].norm(dim=1), torch.ones(len(full)))  # each half its own unit norm
+    t = trainer(max_steps=3, limit_val_batches=2)
+    t.fit(model, loader(data["train"]), loader(data["val"]))
+    logged = t.validate(model, loader(data["val"]), verbose=False)[0]
+    assert {"val/guide_loss", "val/guide_frac_pos_closer", "val/frac_pos_closer"} <= set(logged)
+    with pytest.raises(ValueError, match=r"guide_negative_seconds must be .* >= eps_seconds \(0.5\)"):
+        TCNModule(**dict(TINY, guide_negative_seconds=0.1))
+
+
 def test_a_graded_margin_trains_each_triplet_with_its_own_margin(data) -> None:
     """``graded_margin_seconds``: the mined triplets' margins are ``margin * min(1, |dt| / W)``, and the
     training loss is the hinge with those margins, not the constant one."""

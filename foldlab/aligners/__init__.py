@@ -1,4 +1,5 @@
-"""Aligners: canonical DTW (``dtw``, ``open_end_dtw``) and the paper's aligner (``progress_dtw``).
+"""Aligners: canonical DTW (``dtw``, ``open_end_dtw``), the paper's aligner (``progress_dtw``) and the guided
+one (``guided_dtw``: the paper's on one embedding, near a guide embedding's path).
 
 Built on the numba kernels of ``foldlab.aligners.kernels``; registered in ``foldlab.registry.ALIGNERS``::
 
@@ -14,6 +15,7 @@ Threads: offline batches (``align_many``) run pairs on numba's threads (``NUMBA_
 
 from foldlab.aligners.base import Aligner, Alignment, OnlineAligner, PrefixOnlineAligner, SlowStreamingWarning
 from foldlab.aligners.dtw import DTW, DTWOnline, OpenEndDTW
+from foldlab.aligners.guided_dtw import GuidedDTW
 from foldlab.aligners.progress_dtw import ProgressDTW, ProgressDTWOnline
 
 __all__ = [
@@ -21,6 +23,7 @@ __all__ = [
     "Aligner",
     "Alignment",
     "DTWOnline",
+    "GuidedDTW",
     "OnlineAligner",
     "OpenEndDTW",
     "PrefixOnlineAligner",

@@ -994,9 +994,28 @@ def progress_pair(x, yt, start, stop, s, f, lam, open_begin, path_j):
     BLAS tiles choose the path, and the cost returned is the path's with direct distances
     (:func:`progress_path_cost`).
     """
+    return progress_prior_pair(x, yt, start, stop, s, f, lam, open_begin, path_j[:0], 0.0, 0.0, path_j)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _add_prior(lc, c, band, weight):
+    # lc[j] += weight * (frames beyond ``band`` from the guide's frame ``c``)
+    for j in range(lc.shape[0]):
+        gap = abs(j - c) - band
+        if gap > 0:
+            lc[j] += weight * gap
+
+
+@njit(cache=True, nogil=True)
+def progress_prior_pair(x, yt, start, stop, s, f, lam, open_begin, center, band, weight, path_j):
+    """:func:`progress_pair` with a prior on where the path runs: query frame ``i`` pays ``weight`` per
+    expert frame its match lies beyond ``band`` frames from ``center[i]`` (the guided aligner's guide path),
+    on top of its local cost; ``weight == 0`` is :func:`progress_pair` exactly. The cost returned is the
+    path's local costs and steps without the prior, comparable across experts as the plain one is."""
     n = x.shape[0]
     d = x.shape[1]
     m = stop - start
+    prior = weight > 0
     buf_a = np.empty(m + 2 * s, dtype=np.float64)
     buf_b = np.empty(m + 2 * s, dtype=np.float64)
     D = np.empty((n, m + 2 * s), dtype=np.float64)
@@ -1011,18 +1030,22 @@ def progress_pair(x, yt, start, stop, s, f, lam, open_begin, path_j):
             i1 = min(n, i0 + rows)
             _tile_costs(x, xsq, ye, yblocks, cols, ysq, i0, i1, tau, scratch, lc)
             for i in range(i0, i1):
+                if prior:
+                    _add_prior(lc[i - i0], center[i], band, weight)
                 _progress_row(i, lc[i - i0], D, s, f, lam, open_begin, buf_a, buf_b)
     else:
         lc1 = np.empty(m, dtype=yt.dtype)
         for i in range(n):
             local_cost_row(x[i], yt, start, stop, lc1)
+            if prior:
+                _add_prior(lc1, center[i], band, weight)
             _progress_row(i, lc1, D, s, f, lam, open_begin, buf_a, buf_b)
     j = _argmin(D[n - 1, s : s + m])
     path_j[n - 1] = j
     for i in range(n - 1, 0, -1):
         j = _step_argmin(D[i - 1, s : s + m], j, s, f, lam)
         path_j[i - 1] = j
-    if rows > 0:
+    if rows > 0 or prior:
         return progress_path_cost(x, yt, start, path_j, f, lam)
     return D[n - 1, s + path_j[n - 1]]
 

@@ -73,14 +73,25 @@ def triplet_margin_loss(embeddings: torch.Tensor, triplets: Triplets, margin: fl
 
 
 class TCN(nn.Module):
-    """Backbone + :class:`EmbeddingHead`: images (B, 3, H, W) in [0, 1] -> embeddings (B, d)."""
+    """Backbone + :class:`EmbeddingHead`: images (B, 3, H, W) in [0, 1] -> embeddings (B, d).
 
-    def __init__(self, backbone: nn.Module, head: EmbeddingHead, *, channels_last: bool = False) -> None:
+    With a ``guide`` head on the same backbone the embedding is ``[head | guide]`` (B, 2 d), each half
+    normalised as its head says (:class:`foldlab.aligners.guided_dtw.GuidedDTW` reads the halves)."""
+
+    def __init__(
+        self,
+        backbone: nn.Module,
+        head: EmbeddingHead,
+        *,
+        channels_last: bool = False,
+        guide: EmbeddingHead | None = None,
+    ) -> None:
         super().__init__()
         if not hasattr(backbone, "out_channels"):
             raise TypeError(f"TCN: the backbone {type(backbone).__name__} has no out_channels attribute")
         self.backbone = backbone
         self.head = head
+        self.guide = guide
         self.channels_last = bool(channels_last)
         if self.channels_last:
             self.to(memory_format=torch.channels_last)
@@ -92,7 +103,10 @@ class TCN(nn.Module):
             )
         if self.channels_last:
             images = images.contiguous(memory_format=torch.channels_last)
-        return self.head(self.backbone(images))
+        features = self.backbone(images)
+        if self.guide is None:
+            return self.head(features)
+        return torch.cat([self.head(features), self.guide(features)], 1)
 
     def embed(self, images: torch.Tensor) -> torch.Tensor:
         """Embeddings without gradients (the caller chooses train/eval mode; inference wants ``eval()``)."""
@@ -146,6 +160,13 @@ class TCNModule(L.LightningModule):
             just beyond eps must still be farther than the positive, but only a little, while one a step
             away (W or more) must be the full margin farther. Fine timing stays, as small distances; what
             dominates the embedding is what changes over W (:func:`foldlab.miners.base.pair_margins`).
+        guide_negative_seconds: ``None`` (the paper's): one head. A number W adds a second head on the same
+            backbone, the *guide*, trained with negatives only beyond W seconds (as ``min_negative_seconds``
+            does for the main head): it learns what changes over W, the task's state, and little of the
+            arms. The embedding becomes ``[main | guide]`` (2 x ``embedding_dim``), for the ``guided_dtw``
+            aligner, which follows the main half within a band around the guide's path (README "Training",
+            twelfth round). Logged: ``{train,val}/guide_loss`` and ``/guide_frac_pos_closer`` (the guide's
+            own negatives); the loss is the sum of both heads'.
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
@@ -181,6 +202,7 @@ class TCNModule(L.LightningModule):
         eps_seconds: float = 3.0,
         min_negative_seconds: float | None = None,
         graded_margin_seconds: float | None = None,
+        guide_negative_seconds: float | None = None,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         lr_schedule: str = "constant",
@@ -200,6 +222,10 @@ class TCNModule(L.LightningModule):
             names={"eps": "eps_seconds", "min_negative": "min_negative_seconds",
                    "graded_margin": "graded_margin_seconds"},
         )
+        check_mining_options(
+            eps_seconds, margin, guide_negative_seconds, owner="TCNModule",
+            names={"eps": "eps_seconds", "min_negative": "guide_negative_seconds"},
+        )
         if not (lr > 0):
             raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
         if lr_schedule not in LR_SCHEDULES:
@@ -211,11 +237,14 @@ class TCNModule(L.LightningModule):
         if int(image_size) < 8:
             raise FoldlabError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
         net = BACKBONES.build(_backbone_spec(backbone))
-        head = EmbeddingHead(
-            net.out_channels, embedding_dim, conv_channels=conv_channels, fc_dim=fc_dim, normalize=normalize,
-            pooling=pooling,
-        )
-        self.model = TCN(net, head, channels_last=channels_last)
+        def new_head() -> EmbeddingHead:
+            return EmbeddingHead(
+                net.out_channels, embedding_dim, conv_channels=conv_channels, fc_dim=fc_dim,
+                normalize=normalize, pooling=pooling,
+            )
+
+        guide = None if guide_negative_seconds is None else new_head()
+        self.model = TCN(net, new_head(), channels_last=channels_last, guide=guide)
         self.loss_terms = LossTerms.from_spec(loss_terms)
         built = MINERS.build(miner)
         if not isinstance(built, Miner) and not callable(getattr(built, "mine", None)):
@@ -224,6 +253,11 @@ class TCNModule(L.LightningModule):
         self._total_steps: float | None = None
 
     # -- inference --------------------------------------------------------------------------------
+    @property
+    def output_dim(self) -> int:
+        """The size of an embedding: ``embedding_dim``, twice that with a guide head."""
+        return int(self.hparams.embedding_dim) * (1 if self.model.guide is None else 2)
+
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         return self.model(images)
 
@@ -257,6 +291,10 @@ class TCNModule(L.LightningModule):
     def _step(self, batch: Mapping[str, torch.Tensor], stage: str) -> torch.Tensor:
         self._check_batch(batch)
         embeddings = self.model(batch["images"])
+        guide = None
+        if self.model.guide is not None:  # [main | guide]: the main half is what the paper's loss trains
+            d = int(self.hparams.embedding_dim)
+            embeddings, guide = embeddings[:, :d], embeddings[:, d:]
         eps, margin = float(self.hparams.eps_seconds), float(self.hparams.margin)
         window = self.hparams.get("min_negative_seconds")
         graded = self.hparams.get("graded_margin_seconds")
@@ -281,6 +319,14 @@ class TCNModule(L.LightningModule):
             logs[f"{stage}/tcc_loss"] = tcc.detach()
             loss = loss + tcc
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
+        if guide is not None:  # the guide head: the same loss with negatives only beyond its window
+            far = float(self.hparams.guide_negative_seconds)
+            found = self.miner.mine(guide.detach(), batch["demo"], batch["time"], eps=eps, margin=margin,
+                                    min_negative=far)
+            guide_loss = triplet_margin_loss(guide, found, margin)
+            logs[f"{stage}/guide_loss"] = guide_loss.detach()
+            logs[f"{stage}/guide_frac_pos_closer"] = found.metrics["frac_pos_closer"].float()
+            loss = loss + guide_loss
         if not train:  # which part fails: time on one view, or matching views (miners.base.view_metrics)
             dist = pairwise_sq_distances(embeddings)
             parts = view_metrics(dist, batch["demo"], batch["time"], batch["camera"])

@@ -1,0 +1,126 @@
+"""The guided aligner (``guided_dtw``): the paper's aligner on one embedding, kept near another's path.
+
+Two embeddings of a frame see different things. One trained with the paper's negatives (every frame more
+than eps away) orders moments a fraction of a second apart, so it times a step well, but much of what it
+orders by is the arms: a fake fold, arms folding over a cloth that stays put, moves it on. One trained with
+negatives only beyond a few seconds (``TCNModule(guide_negative_seconds=W)``) knows which step the task is at
+from the cloth and little of the arms, but times a step poorly (README "Training", eleventh round).
+Concatenated into one distance, the first one's arms come back (the same README, a prototype at every
+weight). Here each does what it is good at:
+
+1. the **guide** pass aligns the query's guide half to the expert's with the paper's aligner
+   (:class:`~foldlab.aligners.progress_dtw.ProgressDTW`, the same steps) and backtracks its path ``g``;
+2. the **main** pass aligns the main halves with the same recursion, where query frame ``i`` matched to expert
+   frame ``j`` also pays ``weight * max(0, |j - g[i]| - band)``: within ``band`` expert frames of the guide's
+   match the main embedding decides alone, beyond it every frame costs more.
+
+The embeddings are ``[main | guide]``, two halves of equal size (what a model with a guide head gives, and
+what two models' embeddings concatenated give). The cost reported is the main pass's local costs and steps,
+without the prior, so experts compare as with the paper's aligner. ``weight: 0`` is the paper's aligner on the
+main half exactly.
+
+Streaming goes through :class:`~foldlab.aligners.base.PrefixOnlineAligner` (the guide's path over a prefix
+changes as frames arrive, so there is no row to carry): exact, but each frame re-aligns the prefix.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+
+from foldlab.aligners import kernels as K
+from foldlab.aligners.base import Aligner, Alignment, as_sequence, pack_sequences
+from foldlab.aligners.progress_dtw import ProgressDTW
+from foldlab.errors import FoldlabError
+from foldlab.registry import ALIGNERS
+
+__all__ = ["GuidedDTW", "split_halves"]
+
+
+def split_halves(x: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(main, guide)`` halves of (N, 2 d) embeddings; an odd width is an error naming ``name``."""
+    width = x.shape[1]
+    if width % 2:
+        raise FoldlabError(
+            f"guided_dtw: the {name} embeddings have {width} values per frame; guided_dtw needs "
+            f"[main | guide] halves of equal size (a model trained with model.guide_negative_seconds)"
+        )
+    h = width // 2
+    return np.ascontiguousarray(x[:, :h]), np.ascontiguousarray(x[:, h:])
+
+
+@ALIGNERS.register(name="guided_dtw")
+class GuidedDTW(Aligner):
+    """The paper's aligner on the main half of ``[main | guide]`` embeddings, near the guide half's path.
+
+    Args:
+        max_step, free_step, step_penalty, open_begin, dtype: as :class:`ProgressDTW`'s, for both passes.
+        band: expert frames either side of the guide's match where the main embedding decides alone.
+        weight: the cost of each expert frame a match lies beyond the band, in local-cost units (the
+            distance between main halves); 0 switches the guide off.
+    """
+
+    def __init__(
+        self,
+        max_step: int = 10,
+        free_step: int | None = None,
+        step_penalty: float = 0.0,
+        band: int = 5,
+        weight: float = 0.2,
+        open_begin: bool = False,
+        dtype: Literal["float32", "float64"] = "float32",
+    ) -> None:
+        self.steps = ProgressDTW(max_step, free_step, step_penalty, open_begin, dtype)  # checks the steps
+        if isinstance(band, bool) or not isinstance(band, (int, np.integer)) or band < 0:
+            raise FoldlabError(f"guided_dtw: band must be a whole number of expert frames >= 0; got {band!r}")
+        try:
+            w = float(weight)
+        except (TypeError, ValueError):
+            w = math.nan
+        if isinstance(weight, bool) or not (math.isfinite(w) and w >= 0):
+            raise FoldlabError(
+                f"guided_dtw: weight must be a finite number >= 0 (cost per expert frame beyond the band); "
+                f"got {weight!r}"
+            )
+        self.band = int(band)
+        self.weight = w
+
+    def guide_path(self, query: np.ndarray, expert: np.ndarray) -> np.ndarray:
+        """The guide pass: the matched expert frame of every query frame (N,) on the guide halves."""
+        x, y = self._pair(query, expert)
+        return self._guide(x[1], y[1])
+
+    def align(self, query: np.ndarray, expert: np.ndarray) -> Alignment:
+        """Align ``query`` (N, 2 d) to ``expert`` (M, 2 d): the main pass's cost and (N, 2) path."""
+        (xm, xg), (ym, yg) = self._pair(query, expert)
+        st = self.steps
+        n = len(xm)
+        center = self._guide(xg, yg) if self.weight > 0 else np.zeros(0, dtype=np.int64)
+        yt, _ = pack_sequences([ym], st._np_dtype)
+        j = np.empty(n, dtype=np.int64)
+        cost = K.progress_prior_pair(
+            xm, yt, 0, len(ym), st.max_step, st._free, st.step_penalty, st.open_begin, center,
+            float(self.band), self.weight, j,
+        )
+        return Alignment(float(cost), np.stack([np.arange(n, dtype=np.int64), j], axis=1))
+
+    def _pair(self, query: np.ndarray, expert: np.ndarray) -> tuple[tuple[np.ndarray, ...], ...]:
+        x = as_sequence(query, "query").astype(self.steps._np_dtype, copy=False)
+        y = as_sequence(expert, "expert", dim=x.shape[1])
+        return split_halves(x, "query"), split_halves(y, "expert")
+
+    def _guide(self, xg: np.ndarray, yg: np.ndarray) -> np.ndarray:
+        st = self.steps
+        yt, _ = pack_sequences([yg], st._np_dtype)
+        g = np.empty(len(xg), dtype=np.int64)
+        K.progress_pair(xg, yt, 0, len(yg), st.max_step, st._free, st.step_penalty, st.open_begin, g)
+        return g
+
+    def __repr__(self) -> str:
+        st = self.steps
+        return (
+            f"GuidedDTW(max_step={st.max_step}, free_step={st.free_step}, step_penalty={st.step_penalty}, "
+            f"band={self.band}, weight={self.weight}, open_begin={st.open_begin})"
+        )
