@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from foldlab.aligners import DTW, Aligner, Alignment, OpenEndDTW, ProgressDTW
+from foldlab.aligners import DTW, Aligner, Alignment, GuidedDTW, OpenEndDTW, ProgressDTW
 from foldlab.aligners import kernels as K
 from foldlab.aligners.base import PrefixOnlineAligner
 from foldlab.registry import ALIGNERS
@@ -25,11 +25,14 @@ def _penalty(d: int, free: int | None, lam: float) -> float:
 
 
 def progress_reference(
-    x: np.ndarray, y: np.ndarray, s: int, open_begin: bool, free: int | None = None, lam: float = 0.0
+    x: np.ndarray, y: np.ndarray, s: int, open_begin: bool, free: int | None = None, lam: float = 0.0,
+    prior=None,
 ) -> tuple[float, list[int]]:
     """The paper's aligner as a plain-Python dynamic programme (the spec, written the slow way); steps
-    beyond ``free`` cost ``lam`` per expert frame."""
+    beyond ``free`` cost ``lam`` per expert frame; ``prior(i, j)``, if given, is added to each local cost."""
     c = _local(x, y)
+    if prior is not None:
+        c = [[v + prior(i, j) for j, v in enumerate(row)] for i, row in enumerate(c)]
     n, m = len(x), len(y)
     D = [[math.inf] * m for _ in range(n)]
     B = [[-1] * m for _ in range(n)]
@@ -473,3 +476,90 @@ def test_blas_tiling_bounds_each_product():
         rows, cols, blas = K.wave_tiling(n, m, d)
         assert 1 <= rows <= n and 1 <= cols <= m and blas == (d >= 4)
         assert not blas or 4 * cols * d <= K._BLAS_WORK
+
+
+# -- guided_dtw ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("d", [2, 8])  # direct local costs, and BLAS tiles
+def test_guided_dtw_equals_the_reference_of_its_two_passes(rng, d):
+    """The guide pass is the paper's aligner on the guide halves; the main pass the same recursion on the main
+    halves with ``weight`` per expert frame beyond ``band`` of the guide's match; the cost is the main path's
+    local costs and steps, without the prior."""
+    for _ in range(25):
+        n, m = int(rng.integers(1, 30)), int(rng.integers(2, 30))
+        s = int(rng.integers(1, 7))
+        free, lam = int(rng.integers(0, s + 1)), float(rng.choice([0.0, 0.2, 1.5]))
+        band, weight = int(rng.integers(0, 5)), float(rng.choice([0.05, 0.5, 3.0]))
+        x, y = rng.normal(size=(n, 2 * d)), rng.normal(size=(m, 2 * d))
+        aligner = GuidedDTW(max_step=s, free_step=free, step_penalty=lam, band=band, weight=weight,
+                            dtype="float64")
+        _, guide = progress_reference(x[:, d:], y[:, d:], s, False, free, lam)
+        assert aligner.guide_path(x, y).tolist() == guide
+        def prior(i, j, g=guide, b=band, w=weight):
+            return w * max(0, abs(j - g[i]) - b)
+
+        _, path = progress_reference(x[:, :d], y[:, :d], s, False, free, lam, prior=prior)
+        got = aligner.align(x, y)
+        assert got.path[:, 1].tolist() == path
+        c = _local(x[:, :d], y[:, :d])
+        steps = sum(_penalty(abs(a - b), free, lam) for a, b in zip(path, path[1:], strict=False))
+        assert got.cost == pytest.approx(sum(c[i][j] for i, j in enumerate(path)) + steps, rel=1e-9)
+
+
+def test_guided_dtw_without_weight_is_the_papers_aligner_on_the_main_half(rng):
+    for n, m, d in ((40, 25, 4), (300, 120, 32)):  # the second one runs on BLAS tiles
+        x, y = rng.normal(size=(n, 2 * d)), rng.normal(size=(m, 2 * d))
+        got = GuidedDTW(max_step=6, free_step=2, step_penalty=0.4, weight=0.0).align(x, y)
+        want = ProgressDTW(max_step=6, free_step=2, step_penalty=0.4).align(x[:, :d], y[:, :d])
+        assert got.cost == want.cost and np.array_equal(got.path, want.path)
+
+
+def test_guided_dtw_keeps_the_match_near_the_guide_where_the_main_half_is_fooled(rng):
+    """The main half sees a look-alike of the expert's end early in the demo (arms that mimic a fold); the
+    guide half sees the task stay at its start. The paper's aligner on the main half jumps to the end; the
+    guided one stays within the band of the guide's match, and a heavy weight holds it there."""
+    m, d = 40, 4
+    ramp = np.linspace(0, 1, m)[:, None] * np.ones(d)
+    y = np.concatenate([ramp, ramp], 1)  # expert: main and guide both move with the task
+    n = 30
+    x = np.zeros((n, 2 * d))
+    x[:, :d] = np.linspace(0, 1, n)[:, None]  # main half: "progress" all the way (the arms)
+    x[:, d:] = 0.0  # guide half: the cloth never moved
+    plain = ProgressDTW(max_step=6, free_step=2, step_penalty=0.4).align(x[:, :d], y[:, :d])
+    assert plain.path[-1, 1] > 0.8 * (m - 1)
+    for band in (0, 3):
+        got = GuidedDTW(max_step=6, free_step=2, step_penalty=0.4, band=band, weight=100.0).align(x, y)
+        guide = GuidedDTW(max_step=6, free_step=2, step_penalty=0.4).guide_path(x, y)
+        assert np.abs(got.path[:, 1] - guide).max() <= band
+        assert got.path[-1, 1] <= band
+
+
+def test_guided_dtw_streams_as_the_offline_alignment_of_each_prefix(rng):
+    x, y = rng.normal(size=(20, 8)), rng.normal(size=(15, 8))
+    aligner = GuidedDTW(max_step=4, free_step=1, step_penalty=0.3, band=2, weight=0.5)
+    stream = aligner.online([y])
+    for t in range(len(x)):
+        index, cost = stream.step(x[t])
+        want = aligner.align(x[: t + 1], y)
+        assert index[0] == want.path[-1, 1] and cost[0] == pytest.approx(want.cost)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"band": -1}, "band must be a whole number of expert frames >= 0; got -1"),
+        ({"band": 1.5}, "band must be a whole number"),
+        ({"weight": -0.1}, r"weight must be a finite number >= 0 .*got -0.1"),
+        ({"weight": float("nan")}, "weight must be a finite number"),
+        ({"max_step": -1}, "max_step"),
+    ],
+)
+def test_guided_dtw_bad_options_are_named(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        GuidedDTW(**kwargs)
+
+
+def test_guided_dtw_needs_two_halves(rng):
+    with pytest.raises(ValueError, match=r"the query embeddings have 5 values per frame; guided_dtw needs"):
+        ALIGNERS.build("guided_dtw").align(rng.normal(size=(4, 5)), rng.normal(size=(6, 5)))
