@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 
 import lightning as L
@@ -348,6 +349,39 @@ def test_a_guide_head_trains_on_far_negatives_beside_the_main_one(data) -> None:
     assert {"val/guide_loss", "val/guide_frac_pos_closer", "val/frac_pos_closer"} <= set(logged)
     with pytest.raises(ValueError, match=r"guide_negative_seconds must be .* >= eps_seconds \(0.5\)"):
         TCNModule(**dict(TINY, guide_negative_seconds=0.1))
+
+
+def test_a_detached_guide_leaves_the_main_head_training_exactly_as_without_it(data) -> None:
+    """``guide_detached``: the guide reads the backbone's features without sending its gradient back, and
+    its head is drawn on a fork of the generator, so at one seed the backbone and main head of a guided
+    model end a training bit for bit where a plain model's do, with augmentation drawing random numbers.
+    A shared guide (the default) changes them; the guide head itself trains in both."""
+
+    def noisy(batches) -> torch.utils.data.DataLoader:  # noise from the global generator, as augmentation
+        def jitter(b: dict) -> dict:
+            return {**b, "images": (b["images"] + 0.05 * torch.randn_like(b["images"])).clamp(0, 1)}
+
+        return torch.utils.data.DataLoader(batches, batch_size=None, shuffle=False, collate_fn=jitter)
+
+    def fit(**options) -> TCNModule:
+        L.seed_everything(0)
+        model = TCNModule(**dict(TINY, **options))
+        guide = None if model.model.guide is None else copy.deepcopy(model.model.guide.state_dict())
+        trainer(max_steps=4, limit_val_batches=0).fit(model, noisy(data["train"]))
+        if guide is not None:  # the guide head learnt
+            assert any(not torch.equal(v, model.model.guide.state_dict()[k]) for k, v in guide.items())
+        return model
+
+    def main_part(model: TCNModule) -> dict[str, torch.Tensor]:
+        return {k: v for k, v in model.model.state_dict().items() if not k.startswith("guide.")}
+
+    plain, detached = main_part(fit()), main_part(fit(guide_negative_seconds=2.0, guide_detached=True))
+    shared = main_part(fit(guide_negative_seconds=2.0))
+    assert plain.keys() == detached.keys() == shared.keys()
+    assert all(torch.equal(plain[k], detached[k]) for k in plain)
+    assert not all(torch.equal(plain[k], shared[k]) for k in plain)
+    with pytest.raises(ValueError, match="guide_detached: true needs a guide head; set guide_negative_s"):
+        TCNModule(**dict(TINY, guide_detached=True))
 
 
 def test_a_graded_margin_trains_each_triplet_with_its_own_margin(data) -> None:

@@ -76,7 +76,9 @@ class TCN(nn.Module):
     """Backbone + :class:`EmbeddingHead`: images (B, 3, H, W) in [0, 1] -> embeddings (B, d).
 
     With a ``guide`` head on the same backbone the embedding is ``[head | guide]`` (B, 2 d), each half
-    normalised as its head says (:class:`foldlab.aligners.guided_dtw.GuidedDTW` reads the halves)."""
+    normalised as its head says (:class:`foldlab.aligners.guided_dtw.GuidedDTW` reads the halves).
+    ``guide_detached`` feeds the guide the features without their gradient: its loss then trains the guide
+    head alone, and the backbone and main head train exactly as they would without it."""
 
     def __init__(
         self,
@@ -85,13 +87,17 @@ class TCN(nn.Module):
         *,
         channels_last: bool = False,
         guide: EmbeddingHead | None = None,
+        guide_detached: bool = False,
     ) -> None:
         super().__init__()
+        if guide_detached and guide is None:
+            raise FoldlabError("TCN: guide_detached needs a guide head; pass guide= or leave it False")
         if not hasattr(backbone, "out_channels"):
             raise TypeError(f"TCN: the backbone {type(backbone).__name__} has no out_channels attribute")
         self.backbone = backbone
         self.head = head
         self.guide = guide
+        self.guide_detached = bool(guide_detached)
         self.channels_last = bool(channels_last)
         if self.channels_last:
             self.to(memory_format=torch.channels_last)
@@ -106,7 +112,8 @@ class TCN(nn.Module):
         features = self.backbone(images)
         if self.guide is None:
             return self.head(features)
-        return torch.cat([self.head(features), self.guide(features)], 1)
+        guide_features = features.detach() if self.guide_detached else features
+        return torch.cat([self.head(features), self.guide(guide_features)], 1)
 
     def embed(self, images: torch.Tensor) -> torch.Tensor:
         """Embeddings without gradients (the caller chooses train/eval mode; inference wants ``eval()``)."""
@@ -167,6 +174,11 @@ class TCNModule(L.LightningModule):
             aligner, which follows the main half within a band around the guide's path (README "Training",
             twelfth round). Logged: ``{train,val}/guide_loss`` and ``/guide_frac_pos_closer`` (the guide's
             own negatives); the loss is the sum of both heads'.
+        guide_detached: ``False``: the guide's loss trains the shared backbone too (twelfth round), which
+            changes what the main head learns. ``True``: the guide head reads the backbone's features without
+            sending its gradient back (a stop-gradient), so the backbone and main head train exactly as a
+            model without a guide does, step for step at the same seed, and the guide only learns to read
+            the task's state from them. Needs ``guide_negative_seconds``.
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
@@ -203,6 +215,7 @@ class TCNModule(L.LightningModule):
         min_negative_seconds: float | None = None,
         graded_margin_seconds: float | None = None,
         guide_negative_seconds: float | None = None,
+        guide_detached: bool = False,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         lr_schedule: str = "constant",
@@ -226,6 +239,11 @@ class TCNModule(L.LightningModule):
             eps_seconds, margin, guide_negative_seconds, owner="TCNModule",
             names={"eps": "eps_seconds", "min_negative": "guide_negative_seconds"},
         )
+        if guide_detached and guide_negative_seconds is None:
+            raise FoldlabError(
+                "TCNModule: guide_detached: true needs a guide head; set guide_negative_seconds (e.g. 2.0) "
+                "or leave guide_detached false"
+            )
         if not (lr > 0):
             raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
         if lr_schedule not in LR_SCHEDULES:
@@ -243,8 +261,14 @@ class TCNModule(L.LightningModule):
                 normalize=normalize, pooling=pooling,
             )
 
-        guide = None if guide_negative_seconds is None else new_head()
-        self.model = TCN(net, new_head(), channels_last=channels_last, guide=guide)
+        head = new_head()
+        guide = None
+        if guide_negative_seconds is not None:
+            # drawn on a fork of the global generator: the rest of the run (augmentation) sees the same random
+            # numbers as without a guide, so a detached guide leaves the main head's training unchanged
+            with torch.random.fork_rng(devices=[]):
+                guide = new_head()
+        self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached)
         self.loss_terms = LossTerms.from_spec(loss_terms)
         built = MINERS.build(miner)
         if not isinstance(built, Miner) and not callable(getattr(built, "mine", None)):
