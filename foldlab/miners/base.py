@@ -53,6 +53,7 @@ __all__ = [
     "pair_margins",
     "pair_masks",
     "pairwise_sq_distances",
+    "time_gaps",
     "training_metrics",
     "valid_anchors",
     "view_metrics",
@@ -93,6 +94,11 @@ def pairwise_sq_distances(embeddings: torch.Tensor) -> torch.Tensor:
     return d.float()
 
 
+def time_gaps(time: torch.Tensor) -> torch.Tensor:
+    """(B, B) float64 |t_i - t_j| in seconds: what the pair masks and graded margins are defined on."""
+    return (time[:, None].double() - time[None, :].double()).abs()
+
+
 def pair_masks(
     demo: torch.Tensor, time: torch.Tensor, eps: float, min_negative: float | None = None
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -100,7 +106,7 @@ def pair_masks(
 
     ``min_negative`` (default ``eps``): a negative is more than this many seconds from its anchor."""
     same = demo[:, None] == demo[None, :]
-    dt = (time[:, None].double() - time[None, :].double()).abs()
+    dt = time_gaps(time)
     near = dt <= eps + TIME_TOLERANCE
     far = ~near if min_negative is None else dt > min_negative + TIME_TOLERANCE
     eye = torch.eye(demo.numel(), dtype=torch.bool, device=demo.device)
@@ -114,8 +120,7 @@ def pair_margins(time: torch.Tensor, margin: float, graded_margin: float) -> tor
     pose, to be as far as one a whole step away. Graded, fine timing stays in the embedding (a near negative
     is still farther than the positive) as a small distance, and changes of the task's state are large ones.
     """
-    dt = (time[:, None].double() - time[None, :].double()).abs()
-    return (margin * (dt / graded_margin).clamp(max=1.0)).float()
+    return (margin * (time_gaps(time) / graded_margin).clamp(max=1.0)).float()
 
 
 def training_metrics(
@@ -150,9 +155,9 @@ def view_metrics(
     counts = torch.zeros(4, dtype=torch.float64)  # concordant pairs, pairs, matched triplets, triplets
     for d in torch.unique(demo).tolist():
         idx = (demo == d).nonzero(as_tuple=True)[0]
-        dd, t, cam = dist[idx][:, idx], time[idx].double(), camera[idx]
+        dd, cam = dist[idx][:, idx], camera[idx]
         same_cam = cam[:, None] == cam[None, :]
-        gap = (t[:, None] - t[None, :]).abs()
+        gap = time_gaps(time[idx])
         own = same_cam & ~torch.eye(idx.numel(), dtype=torch.bool, device=dist.device)
         closer = dd[:, :, None] < dd[:, None, :]
         # (a, j, k): j nearer in time than k, both of a's camera; concordant when nearer in the embedding
