@@ -98,24 +98,23 @@ class GuidedDTW(Aligner):
         st = self.steps
         n = len(xm)
         center = self._guide(xg, yg) if self.weight > 0 else np.zeros(0, dtype=np.int64)
-        yt, _ = pack_sequences([ym], st._np_dtype)
+        yt, _ = pack_sequences([ym], st.np_dtype)
         j = np.empty(n, dtype=np.int64)
         cost = K.progress_prior_pair(
-            xm, yt, 0, len(ym), st.max_step, st._free, st.step_penalty, st.open_begin, center,
-            float(self.band), self.weight, j,
+            xm, yt, 0, len(ym), *st.kernel_steps, center, float(self.band), self.weight, j
         )
         return Alignment(float(cost), np.stack([np.arange(n, dtype=np.int64), j], axis=1))
 
     def _pair(self, query: np.ndarray, expert: np.ndarray) -> tuple[tuple[np.ndarray, ...], ...]:
-        x = as_sequence(query, "query").astype(self.steps._np_dtype, copy=False)
+        x = as_sequence(query, "query").astype(self.steps.np_dtype, copy=False)
         y = as_sequence(expert, "expert", dim=x.shape[1])
         return split_halves(x, "query"), split_halves(y, "expert")
 
     def _guide(self, xg: np.ndarray, yg: np.ndarray) -> np.ndarray:
         st = self.steps
-        yt, _ = pack_sequences([yg], st._np_dtype)
+        yt, _ = pack_sequences([yg], st.np_dtype)
         g = np.empty(len(xg), dtype=np.int64)
-        K.progress_pair(xg, yt, 0, len(yg), st.max_step, st._free, st.step_penalty, st.open_begin, g)
+        K.progress_pair(xg, yt, 0, len(yg), *st.kernel_steps, g)
         return g
 
     def __repr__(self) -> str:

@@ -107,6 +107,17 @@ class ProgressDTW(Aligner):
         self.dtype = dtype
         self._np_dtype = _dtype(dtype)
 
+    @property
+    def np_dtype(self) -> type:
+        """The numpy float type embeddings are aligned in (``dtype``)."""
+        return self._np_dtype
+
+    @property
+    def kernel_steps(self) -> tuple[int, int, float, bool]:
+        """``(max_step, free, step_penalty, open_begin)``: the step arguments every progress kernel takes,
+        ``free`` being the free steps the kernel applies (all of ``max_step`` when nothing is penalised)."""
+        return self.max_step, self._free, self.step_penalty, self.open_begin
+
     def align(self, query: np.ndarray, expert: np.ndarray) -> Alignment:
         """Align ``query`` (N, d) to ``expert`` (M, d): cost ``min_j D[N-1, j]`` and the (N, 2) path."""
         x = as_sequence(query, "query").astype(self._np_dtype, copy=False)
@@ -114,9 +125,7 @@ class ProgressDTW(Aligner):
         yt, _ = pack_sequences([y], self._np_dtype)
         n = len(x)
         j = np.empty(n, dtype=np.int64)
-        cost = K.progress_pair(
-            x, yt, 0, len(y), self.max_step, self._free, self.step_penalty, self.open_begin, j
-        )
+        cost = K.progress_pair(x, yt, 0, len(y), *self.kernel_steps, j)
         return Alignment(float(cost), np.stack([np.arange(n, dtype=np.int64), j], axis=1))
 
     def align_many(
@@ -145,10 +154,7 @@ class ProgressDTW(Aligner):
             b.eoff,
             b.pq,
             b.pe,
-            self.max_step,
-            self._free,
-            self.step_penalty,
-            self.open_begin,
+            *self.kernel_steps,
             costs,
             path_j,
             joff,
