@@ -380,8 +380,27 @@ def test_a_detached_guide_leaves_the_main_head_training_exactly_as_without_it(da
     assert plain.keys() == detached.keys() == shared.keys()
     assert all(torch.equal(plain[k], detached[k]) for k in plain)
     assert not all(torch.equal(plain[k], shared[k]) for k in plain)
-    with pytest.raises(ValueError, match="guide_detached: true needs a guide head; set guide_negative_s"):
+    with pytest.raises(ValueError, match="guide_detached: True needs a guide head; set guide_negative_s"):
         TCNModule(**dict(TINY, guide_detached=True))
+
+
+def test_a_guide_head_can_be_lighter_than_the_main_one(data) -> None:
+    """``guide_conv_channels`` / ``guide_fc_dim`` size the guide head alone; its embedding keeps
+    ``embedding_dim`` numbers, so the halves stay equal, and a guided model trains with it."""
+    L.seed_everything(0)
+    model = TCNModule(**dict(TINY, guide_negative_seconds=2.0, guide_detached=True,
+                             guide_conv_channels=(8, 8, 8, 8), guide_fc_dim=32))
+    head, guide = model.model.head, model.model.guide
+    assert [m.out_channels for m in guide.convs if isinstance(m, torch.nn.Conv2d)] == [8, 8, 8, 8]
+    assert [m.out_channels for m in head.convs if isinstance(m, torch.nn.Conv2d)] == [16, 16, 16, 16]
+    assert (guide.fc1.out_features, head.fc1.out_features) == (32, TINY["fc_dim"])
+    out = model.model.embed(data["train"][0]["images"])
+    assert out.shape == (len(out), 2 * TINY["embedding_dim"]) and model.output_dim == out.shape[1]
+    trainer(max_steps=2, limit_val_batches=0).fit(model, loader(data["train"]))
+    with pytest.raises(ValueError, match=r"guide_fc_dim: 32 needs a guide head; set guide_negative_seconds"):
+        TCNModule(**dict(TINY, guide_fc_dim=32))
+    with pytest.raises(ValueError, match=r"conv_channels must be 4 positive ints"):
+        TCNModule(**dict(TINY, guide_negative_seconds=2.0, guide_conv_channels=(8, 8)))
 
 
 def test_a_graded_margin_trains_each_triplet_with_its_own_margin(data) -> None:

@@ -10,7 +10,7 @@ per validation epoch (``sync_dist=True``, so DDP averages over ranks): ``{train,
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from functools import partial
 from typing import Any
 
@@ -179,6 +179,9 @@ class TCNModule(L.LightningModule):
             sending its gradient back (a stop-gradient), so the backbone and main head train exactly as a
             model without a guide does, step for step at the same seed, and the guide only learns to read
             the task's state from them. Needs ``guide_negative_seconds``.
+        guide_conv_channels, guide_fc_dim: the guide head's sizes (``None``: the main head's
+            ``conv_channels`` and ``fc_dim``); a lighter guide costs less training time. Its embedding has
+            ``embedding_dim`` numbers either way, since ``guided_dtw`` splits the embedding into equal halves.
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
@@ -216,6 +219,8 @@ class TCNModule(L.LightningModule):
         graded_margin_seconds: float | None = None,
         guide_negative_seconds: float | None = None,
         guide_detached: bool = False,
+        guide_conv_channels: tuple[int, int, int, int] | None = None,
+        guide_fc_dim: int | None = None,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         lr_schedule: str = "constant",
@@ -239,11 +244,15 @@ class TCNModule(L.LightningModule):
             eps_seconds, margin, guide_negative_seconds, owner="TCNModule",
             names={"eps": "eps_seconds", "min_negative": "guide_negative_seconds"},
         )
-        if guide_detached and guide_negative_seconds is None:
-            raise FoldlabError(
-                "TCNModule: guide_detached: true needs a guide head; set guide_negative_seconds (e.g. 2.0) "
-                "or leave guide_detached false"
-            )
+        if guide_negative_seconds is None:
+            given = {"guide_detached": guide_detached, "guide_conv_channels": guide_conv_channels,
+                     "guide_fc_dim": guide_fc_dim}
+            for name, value in given.items():
+                if value not in (None, False):
+                    raise FoldlabError(
+                        f"TCNModule: {name}: {value!r} needs a guide head; set guide_negative_seconds "
+                        f"(e.g. 2.0) or leave {name} out"
+                    )
         if not (lr > 0):
             raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
         if lr_schedule not in LR_SCHEDULES:
@@ -255,19 +264,22 @@ class TCNModule(L.LightningModule):
         if int(image_size) < 8:
             raise FoldlabError(f"TCNModule: image_size must be an int >= 8 (pixels); got {image_size!r}")
         net = BACKBONES.build(_backbone_spec(backbone))
-        def new_head() -> EmbeddingHead:
+        def new_head(convs: Sequence[int], fc: int) -> EmbeddingHead:
             return EmbeddingHead(
-                net.out_channels, embedding_dim, conv_channels=conv_channels, fc_dim=fc_dim,
-                normalize=normalize, pooling=pooling,
+                net.out_channels, embedding_dim, conv_channels=convs, fc_dim=fc, normalize=normalize,
+                pooling=pooling,
             )
 
-        head = new_head()
+        head = new_head(conv_channels, fc_dim)
         guide = None
         if guide_negative_seconds is not None:
             # drawn on a fork of the global generator: the rest of the run (augmentation) sees the same random
             # numbers as without a guide, so a detached guide leaves the main head's training unchanged
             with torch.random.fork_rng(devices=[]):
-                guide = new_head()
+                guide = new_head(
+                    conv_channels if guide_conv_channels is None else guide_conv_channels,
+                    fc_dim if guide_fc_dim is None else guide_fc_dim,
+                )
         self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached)
         self.loss_terms = LossTerms.from_spec(loss_terms)
         built = MINERS.build(miner)
