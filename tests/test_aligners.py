@@ -535,14 +535,39 @@ def test_guided_dtw_keeps_the_match_near_the_guide_where_the_main_half_is_fooled
         assert got.path[-1, 1] <= band
 
 
-def test_guided_dtw_streams_as_the_offline_alignment_of_each_prefix(rng):
-    x, y = rng.normal(size=(20, 8)), rng.normal(size=(15, 8))
-    aligner = GuidedDTW(max_step=4, free_step=1, step_penalty=0.3, band=2, weight=0.5)
-    stream = aligner.online([y])
-    for t in range(len(x)):
-        index, cost = stream.step(x[t])
-        want = aligner.align(x[: t + 1], y)
-        assert index[0] == want.path[-1, 1] and cost[0] == pytest.approx(want.cost)
+@pytest.mark.parametrize("d", [2, 8])
+def test_guided_dtw_streams_as_the_offline_alignment_of_each_prefix_bit_for_bit(rng, d):
+    """``GuidedDTWOnline`` redoes only the rows whose guide match moved, yet after frames ``x[0..t]`` it
+    reports exactly ``align(x[:t + 1], e)``'s end and cost for every expert: random steps, bands, weights
+    (0 included), both dtypes and beginnings, streams longer than its first allocation, and a reset."""
+    for _ in range(40):
+        s = int(rng.integers(1, 7))
+        aligner = GuidedDTW(
+            max_step=s, free_step=int(rng.integers(0, s + 1)),
+            step_penalty=float(rng.choice([0.0, 0.2, 1.5])), band=int(rng.integers(0, 5)),
+            weight=float(rng.choice([0.0, 0.05, 0.5, 3.0])),
+            open_begin=bool(rng.integers(2)), dtype=str(rng.choice(["float32", "float64"])),
+        )
+        walk = lambda n: 0.3 * np.cumsum(rng.normal(size=(n, 2 * d)), 0)  # noqa: E731 (paths that move)
+        experts = [walk(int(m)) for m in rng.integers(2, 30, size=3)]
+        x = walk(int(rng.integers(1, 80)))
+        stream = aligner.online(experts)
+        for t in range(len(x)):
+            index, cost = stream.step(x[t])
+            want = [aligner.align(x[: t + 1], e) for e in experts]
+            assert index.tolist() == [int(a.path[-1, 1]) for a in want]
+            assert cost.tolist() == [a.cost for a in want]  # identical, not just close
+        stream.reset()
+        index, cost = stream.step(x[0])
+        assert stream.t == 1 and cost.tolist() == [aligner.align(x[:1], e).cost for e in experts]
+
+
+def test_guided_dtw_streaming_names_a_bad_frame(rng):
+    stream = GuidedDTW().online([rng.normal(size=(5, 4))])
+    with pytest.raises(ValueError, match=r"frame 0: expected shape \(4,\)"):
+        stream.step(np.zeros(3))
+    with pytest.raises(ValueError, match="guided_dtw needs"):
+        GuidedDTW().online([rng.normal(size=(5, 3))])
 
 
 @pytest.mark.parametrize(

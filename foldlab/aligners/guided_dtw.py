@@ -19,24 +19,27 @@ what two models' embeddings concatenated give). The cost reported is the main pa
 without the prior, so experts compare as with the paper's aligner. ``weight: 0`` is the paper's aligner on the
 main half exactly.
 
-Streaming goes through :class:`~foldlab.aligners.base.PrefixOnlineAligner` (the guide's path over a prefix
-changes as frames arrive, so there is no row to carry): exact, but each frame re-aligns the prefix.
+Streaming (:class:`GuidedDTWOnline`) is exact: after frames ``x[0..t]`` it reports what ``align`` of that
+prefix reports. The guide's path over a prefix changes as frames arrive, so there is no single row to carry;
+instead both passes keep their rows, and a frame redoes only the rows whose guide match moved (a few, once
+the paths have settled), not the whole prefix.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
 
 from foldlab.aligners import kernels as K
-from foldlab.aligners.base import Aligner, Alignment, as_sequence, pack_sequences
+from foldlab.aligners.base import Aligner, Alignment, PackedOnlineAligner, as_sequence, pack_sequences
 from foldlab.aligners.progress_dtw import ProgressDTW
 from foldlab.errors import FoldlabError
 from foldlab.registry import ALIGNERS
 
-__all__ = ["GuidedDTW", "split_halves"]
+__all__ = ["GuidedDTW", "GuidedDTWOnline", "split_halves"]
 
 
 def split_halves(x: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -117,9 +120,79 @@ class GuidedDTW(Aligner):
         K.progress_pair(xg, yt, 0, len(yg), *st.kernel_steps, g)
         return g
 
+    def online(self, experts: Sequence[np.ndarray]) -> GuidedDTWOnline:
+        """Streaming alignment against ``experts``, exact (:class:`GuidedDTWOnline`)."""
+        return GuidedDTWOnline(experts, self)
+
     def __repr__(self) -> str:
         st = self.steps
         return (
             f"GuidedDTW(max_step={st.max_step}, free_step={st.free_step}, step_penalty={st.step_penalty}, "
             f"band={self.band}, weight={self.weight}, open_begin={st.open_begin})"
         )
+
+
+class GuidedDTWOnline(PackedOnlineAligner):
+    """``guided_dtw``, streaming: ``step`` after frames ``x[0..t]`` returns, for every expert, the end and
+    cost of ``GuidedDTW(...).align(x[:t + 1], expert)``.
+
+    Both passes keep every row they computed (:func:`foldlab.aligners.kernels.guided_online_step`), so a
+    frame redoes only the rows whose guide match moved when the guide's path was backtracked from the new
+    frame, not the prefix. Memory grows with the stream: about ``16 (M + 2 max_step) + 4 M`` bytes per frame
+    and expert of M frames (float32 experts), e.g. 11 MB for 15 experts of 300 frames over 1000 frames.
+    """
+
+    #: per expert and frame: the guide's and main pass's rows, the main local costs, both paths, the cost
+    _KEYS = ("Dg", "Dm", "LCm", "gpath", "mpath", "cum")
+
+    def __init__(self, experts: Sequence[np.ndarray], aligner: GuidedDTW) -> None:
+        super().__init__(experts, aligner.steps.np_dtype)
+        if self.dim % 2:
+            split_halves(np.zeros((1, self.dim)), "expert")  # the named error
+        h = self.dim // 2
+        self.aligner = aligner
+        self._ytm = np.ascontiguousarray(self._yt[:h])
+        self._ytg = np.ascontiguousarray(self._yt[h:])
+        s = aligner.steps.max_step
+        dtype = self._yt.dtype
+        self._scratch = [  # per expert: local costs, and the row passes' two buffers
+            (np.empty(m, dtype=dtype), np.empty(m + 2 * s), np.empty(m + 2 * s))
+            for m in self.lengths.tolist()
+        ]
+        self._capacity = 0
+        self._grow(64)
+
+    def _grow(self, capacity: int) -> None:
+        """Room for ``capacity`` frames, keeping the frames seen (doubling: amortised O(1) per frame)."""
+        s, t, dtype = self.aligner.steps.max_step, self._t, self._yt.dtype
+        states = []
+        for e, m in enumerate(self.lengths.tolist()):
+            new = {
+                "Dg": np.empty((capacity, m + 2 * s)), "Dm": np.empty((capacity, m + 2 * s)),
+                "LCm": np.empty((capacity, m), dtype=dtype), "gpath": np.empty(capacity, dtype=np.int64),
+                "mpath": np.empty(capacity, dtype=np.int64), "cum": np.empty(capacity),
+            }
+            if self._capacity:
+                for key in self._KEYS:
+                    new[key][:t] = self._states[e][key][:t]
+            states.append(new)
+        xm = np.empty((capacity, self.dim // 2), dtype=dtype)
+        if self._capacity:
+            xm[:t] = self._xm[:t]
+        self._states, self._xm, self._capacity = states, xm, capacity
+
+    def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.ascontiguousarray(self._check_frame(frame), dtype=self._yt.dtype)
+        if self._t == self._capacity:
+            self._grow(2 * self._capacity)
+        h, t, a = self.dim // 2, self._t, self.aligner
+        xm, xg = x[:h].copy(), x[h:].copy()
+        for e, (state, (lc, buf_a, buf_b)) in enumerate(zip(self._states, self._scratch, strict=True)):
+            self._idx[e] = K.guided_online_step(
+                t, xm, xg, self._ytm, self._ytg, int(self._eoff[e]), int(self._eoff[e + 1]),
+                *a.steps.kernel_steps, float(a.band), a.weight, state["Dg"], state["Dm"], state["LCm"],
+                self._xm, state["gpath"], state["mpath"], state["cum"], lc, buf_a, buf_b,
+            )
+            self._cost[e] = state["cum"][t]
+        self._t += 1
+        return self._idx.copy(), self._cost.copy()

@@ -1050,6 +1050,68 @@ def progress_prior_pair(x, yt, start, stop, s, f, lam, open_begin, center, band,
     return D[n - 1, s + path_j[n - 1]]
 
 
+@njit(cache=True, nogil=True)
+def guided_online_step(
+    t, xm, xg, ytm, ytg, start, stop, s, f, lam, open_begin, band, weight,
+    Dg, Dm, LCm, Xm, gpath, mpath, cum, lc, buf_a, buf_b,
+):
+    """Query frame ``t`` of a guided stream against one expert (``ytm``/``ytg[:, start:stop]``, its main and
+    guide halves): afterwards ``mpath[:t + 1]`` and ``cum[t]`` are :func:`progress_prior_pair`'s path and cost
+    for the prefix ``x[:t + 1]``, with the guide's prefix path as the prior. Returns ``mpath[t]``.
+
+    Both passes keep all their rows (``Dg``, ``Dm``: (capacity, M + 2 s), padded). The guide's rows only
+    grow, since its recursion is causal; its path over the prefix is backtracked from the new end until
+    it meets the previous frame's path, below which nothing changes. Main rows are recomputed from the
+    lowest guide frame that moved (the prior of those rows changed), from the stored local costs ``LCm``;
+    the main path is backtracked until it meets the previous one below that frame, and its cost ``cum``
+    (the path's direct local costs and steps, summed as :func:`progress_path_cost` sums them) is redone
+    from where the path changed. A frame costs O(rows that changed x M), not O(t x M)."""
+    m = stop - start
+    prior = weight > 0
+    low = t  # the lowest row whose guide match (so prior) changed
+    if prior:
+        Dg[t, :s] = np.inf
+        Dg[t, s + m :] = np.inf
+        local_cost_row(xg, ytg, start, stop, lc)
+        _progress_row(t, lc, Dg, s, f, lam, open_begin, buf_a, buf_b)
+        j = _argmin(Dg[t, s : s + m])
+        gpath[t] = j
+        for i in range(t, 0, -1):
+            k = _step_argmin(Dg[i - 1, s : s + m], j, s, f, lam)
+            if k == gpath[i - 1]:
+                break
+            gpath[i - 1] = k
+            low = i - 1
+            j = k
+    Xm[t] = xm
+    local_cost_row(xm, ytm, start, stop, LCm[t])
+    for i in range(low, t + 1):
+        lc[:] = LCm[i]
+        if prior:
+            _add_prior(lc, gpath[i], band, weight)
+        Dm[i, :s] = np.inf
+        Dm[i, s + m :] = np.inf
+        _progress_row(i, lc, Dm, s, f, lam, open_begin, buf_a, buf_b)
+    j = _argmin(Dm[t, s : s + m])
+    mpath[t] = j
+    changed = t
+    for i in range(t, 0, -1):
+        k = _step_argmin(Dm[i - 1, s : s + m], j, s, f, lam)
+        if i - 1 < low and k == mpath[i - 1]:  # rows below ``low`` are as before: so is the path
+            break
+        mpath[i - 1] = k
+        changed = i - 1
+        j = k
+    for i in range(changed, t + 1):
+        c = direct_cost(Xm[i], ytm, start + mpath[i])
+        if i == 0:
+            cum[0] = np.float64(c)
+        else:
+            d = abs(mpath[i] - mpath[i - 1])
+            cum[i] = c + (cum[i - 1] if d <= f else cum[i - 1] + lam * (d - f))
+    return mpath[t]
+
+
 @njit(cache=True, parallel=True)
 def progress_many(xs, qoff, yt, eoff, pq, pe, s, f, lam, open_begin, costs, path_j, joff):
     """The pairs ``p`` = (query ``pq[p]``, expert ``pe[p]``) of the paper's aligner in parallel.
