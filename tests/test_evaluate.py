@@ -151,8 +151,9 @@ class Ruler(torch.nn.Module):
 _TRAINED: dict[str, object] = {}  # the trainer and data module of the session's tiny run
 
 
-def train_tiny_checkpoint(data: Path, out: Path) -> Path:
-    """A few Lightning steps of a tiny TCN on ``data``; returns the checkpoint (cached per test session)."""
+def train_tiny_checkpoint(data: Path, out: Path, model: dict | None = None) -> Path:
+    """A few Lightning steps of a tiny TCN (``TINY_MODEL`` with ``model``'s options over it) on ``data``;
+    returns the checkpoint (cached in ``out``)."""
     ckpt = out / "tiny.ckpt"
     if ckpt.is_file():
         return ckpt
@@ -172,7 +173,7 @@ def train_tiny_checkpoint(data: Path, out: Path) -> Path:
         val_batches=1,
         cache_dir=str(out / "cache"),
     )
-    model = TCNModule(**TINY_MODEL)
+    module = TCNModule(**{**TINY_MODEL, **(model or {})})
     cb = ModelCheckpoint(dirpath=out / "checkpoints", filename="tiny", save_last=False)
     trainer = L.Trainer(
         accelerator="cpu",
@@ -186,9 +187,10 @@ def train_tiny_checkpoint(data: Path, out: Path) -> Path:
         callbacks=[cb],
         default_root_dir=str(out),
     )
-    trainer.fit(model, datamodule=dm)
+    trainer.fit(module, datamodule=dm)
     trainer.save_checkpoint(ckpt)
-    _TRAINED.update(trainer=trainer, datamodule=dm)
+    if model is None:  # the session's own tiny run, which some tests resume
+        _TRAINED.update(trainer=trainer, datamodule=dm)
     return ckpt
 
 

@@ -178,3 +178,28 @@ def test_api_and_monitor_run_on_a_bundle(session, bundle_dir: Path, data: Path, 
     assert summary.frames == demo.num_frames
     expected = session.estimator.score(session.embedder.embed_demo(demo), mode="causal")
     assert np.mean(np.abs(np.asarray(summary.progress) - expected)) < 1e-3
+
+
+def test_a_guided_model_goes_through_the_same_door(data: Path, tmp_path: Path) -> None:
+    """A model with a detached guide head, scored with ``guided_dtw``: the session, its export and the
+    bundle's estimator give the same progress, offline and streaming (``GuidedDTWOnline``)."""
+    from foldlab.aligners.guided_dtw import GuidedDTWOnline
+    from foldlab.export import export_session
+    from foldlab.session import open_session
+
+    guided = {"guide_negative_seconds": 1.0, "guide_detached": True, "guide_conv_channels": (4, 4, 4, 4)}
+    ckpt = train_tiny_checkpoint(data, tmp_path / "guided", model=guided)
+    aligner = {"name": "guided_dtw", "max_step": 4, "free_step": 1, "step_penalty": 0.4, "band": 2,
+               "weight": 0.5}
+    session = open_session(ckpt, data=data, options={"aligner": aligner})
+    bundle = open_bundle(export_session(session, tmp_path / "bundle"))
+    estimator = bundle.estimator()
+    demo = session.index.split("test")[0]
+    frames = read_demo_frames(demo, size=session.embedder.image_size)
+    emb = session.embedder.embed_frames(frames)
+    assert emb.shape[-1] == 2 * 8  # [main | guide], TINY_MODEL's embedding_dim each
+    assert np.abs(bundle.embedder.embed_frames(frames) - emb).max() < 1e-4
+    for mode in ("offline", "causal"):
+        want = session.estimator.score(emb, mode=mode)
+        assert np.abs(estimator.score(emb, mode=mode) - want).max() < 1e-6, mode
+    assert isinstance(session.estimator.aligner.online([emb[0]]), GuidedDTWOnline)
