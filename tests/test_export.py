@@ -199,7 +199,7 @@ def test_a_guided_model_goes_through_the_same_door(data: Path, tmp_path: Path) -
     emb = session.embedder.embed_frames(frames)
     assert emb.shape[-1] == 2 * 8  # [main | guide], TINY_MODEL's embedding_dim each
     assert np.abs(bundle.embedder.embed_frames(frames) - emb).max() < 1e-4
-    for mode in ("offline", "causal"):
+    for mode in ("path", "causal"):
         want = session.estimator.score(emb, mode=mode)
         assert np.abs(estimator.score(emb, mode=mode) - want).max() < 1e-6, mode
     assert isinstance(session.estimator.aligner.online([emb[0]]), GuidedDTWOnline)
