@@ -142,9 +142,6 @@ class GuidedDTWOnline(PackedOnlineAligner):
     and expert of M frames (float32 experts), e.g. 11 MB for 15 experts of 300 frames over 1000 frames.
     """
 
-    #: per expert and frame: the guide's and main pass's rows, the main local costs, both paths, the cost
-    _KEYS = ("Dg", "Dm", "LCm", "gpath", "mpath", "cum")
-
     def __init__(self, experts: Sequence[np.ndarray], aligner: GuidedDTW) -> None:
         super().__init__(experts, aligner.steps.np_dtype)
         if self.dim % 2:
@@ -167,14 +164,15 @@ class GuidedDTWOnline(PackedOnlineAligner):
         s, t, dtype = self.aligner.steps.max_step, self._t, self._yt.dtype
         states = []
         for e, m in enumerate(self.lengths.tolist()):
+            # per frame: the guide's and main pass's rows, the main local costs, both paths, the path's cost
             new = {
                 "Dg": np.empty((capacity, m + 2 * s)), "Dm": np.empty((capacity, m + 2 * s)),
                 "LCm": np.empty((capacity, m), dtype=dtype), "gpath": np.empty(capacity, dtype=np.int64),
                 "mpath": np.empty(capacity, dtype=np.int64), "cum": np.empty(capacity),
             }
             if self._capacity:
-                for key in self._KEYS:
-                    new[key][:t] = self._states[e][key][:t]
+                for key, rows in new.items():
+                    rows[:t] = self._states[e][key][:t]
             states.append(new)
         xm = np.empty((capacity, self.dim // 2), dtype=dtype)
         if self._capacity:
@@ -186,7 +184,7 @@ class GuidedDTWOnline(PackedOnlineAligner):
         if self._t == self._capacity:
             self._grow(2 * self._capacity)
         h, t, a = self.dim // 2, self._t, self.aligner
-        xm, xg = x[:h].copy(), x[h:].copy()
+        xm, xg = x[:h], x[h:]
         for e, (state, (lc, buf_a, buf_b)) in enumerate(zip(self._states, self._scratch, strict=True)):
             self._idx[e] = K.guided_online_step(
                 t, xm, xg, self._ytm, self._ytg, int(self._eoff[e]), int(self._eoff[e + 1]),
