@@ -41,6 +41,7 @@ DEFAULT_RECIPES = {
     "light guide (16 ch, fc 256), detached": {
         **GUIDE, "guide_detached": True, "guide_conv_channels": [16, 16, 16, 16], "guide_fc_dim": 256,
     },
+    "guide on 2x2-pooled features, detached": {**GUIDE, "guide_detached": True, "guide_pool": 2},
 }
 
 

@@ -403,6 +403,34 @@ def test_a_guide_head_can_be_lighter_than_the_main_one(data) -> None:
         TCNModule(**dict(TINY, guide_negative_seconds=2.0, guide_conv_channels=(8, 8)))
 
 
+def test_a_pooled_guide_reads_the_features_averaged_over_cells(data) -> None:
+    """``guide_pool: k``: the guide half is the guide head applied to the backbone's maps averaged over
+    k x k cells (a last partial cell over what it has); the main half reads the full maps, unchanged."""
+    L.seed_everything(0)
+    model = TCNModule(**dict(TINY, guide_negative_seconds=2.0, guide_detached=True, guide_pool=2)).eval()
+    net, images = model.model, data["train"][0]["images"]
+    d = TINY["embedding_dim"]
+    with torch.no_grad():
+        maps = net.backbone(images)
+        b, c, h, w = maps.shape
+        assert h % 2 == 0 and w % 2 == 0  # by hand below: the means of the 2 x 2 cells
+        cells = maps.reshape(b, c, h // 2, 2, w // 2, 2).mean(dim=(3, 5))
+        out = net.embed(images)
+        torch.testing.assert_close(out[:, d:], net.guide(cells))
+        torch.testing.assert_close(out[:, :d], net.head(maps))
+        odd = maps[:, :, :5, :5]  # 5 x 5 -> 3 x 3: the last row and column of cells average 2 x 1 and 1 x 1
+        pooled = torch.nn.functional.avg_pool2d(odd, 2, ceil_mode=True)
+        assert pooled.shape[-2:] == (3, 3)
+        torch.testing.assert_close(pooled[:, :, 2, 2], odd[:, :, 4, 4])
+        torch.testing.assert_close(pooled[:, :, 0, 2], odd[:, :, :2, 4].mean(-1))
+    trainer(max_steps=2, limit_val_batches=0).fit(model.train(), loader(data["train"]))
+    with pytest.raises(ValueError, match=r"guide_pool: 2 needs a guide head; set guide_negative_seconds"):
+        TCNModule(**dict(TINY, guide_pool=2))
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match=r"guide_pool must be an int >= 1"):
+            TCNModule(**dict(TINY, guide_negative_seconds=2.0, guide_pool=bad))
+
+
 def test_a_graded_margin_trains_each_triplet_with_its_own_margin(data) -> None:
     """``graded_margin_seconds``: the mined triplets' margins are ``margin * min(1, |dt| / W)``, and the
     training loss is the hinge with those margins, not the constant one."""

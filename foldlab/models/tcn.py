@@ -16,6 +16,7 @@ from typing import Any
 
 import lightning as L
 import torch
+import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_warn
 from torch import nn
 
@@ -78,7 +79,9 @@ class TCN(nn.Module):
     With a ``guide`` head on the same backbone the embedding is ``[head | guide]`` (B, 2 d), each half
     normalised as its head says (:class:`foldlab.aligners.guided_dtw.GuidedDTW` reads the halves).
     ``guide_detached`` feeds the guide the features without their gradient: its loss then trains the guide
-    head alone, and the backbone and main head train exactly as they would without it."""
+    head alone, and the backbone and main head train exactly as they would without it. ``guide_pool`` k > 1
+    averages the features over k x k cells before the guide reads them (about k^2 times less work in its
+    convs: the guide tells stages apart seconds apart, which needs less detail than the main head)."""
 
     def __init__(
         self,
@@ -88,16 +91,22 @@ class TCN(nn.Module):
         channels_last: bool = False,
         guide: EmbeddingHead | None = None,
         guide_detached: bool = False,
+        guide_pool: int = 1,
     ) -> None:
         super().__init__()
         if guide_detached and guide is None:
             raise FoldlabError("TCN: guide_detached needs a guide head; pass guide= or leave it False")
+        if isinstance(guide_pool, bool) or not isinstance(guide_pool, int) or guide_pool < 1:
+            raise FoldlabError(f"TCN: guide_pool must be an int >= 1 (1: no pooling); got {guide_pool!r}")
+        if guide_pool > 1 and guide is None:
+            raise FoldlabError("TCN: guide_pool needs a guide head; pass guide= or leave it 1")
         if not hasattr(backbone, "out_channels"):
             raise TypeError(f"TCN: the backbone {type(backbone).__name__} has no out_channels attribute")
         self.backbone = backbone
         self.head = head
         self.guide = guide
         self.guide_detached = bool(guide_detached)
+        self.guide_pool = guide_pool
         self.channels_last = bool(channels_last)
         if self.channels_last:
             self.to(memory_format=torch.channels_last)
@@ -113,6 +122,8 @@ class TCN(nn.Module):
         if self.guide is None:
             return self.head(features)
         guide_features = features.detach() if self.guide_detached else features
+        if self.guide_pool > 1:  # ceil_mode: a last partial cell is averaged over what it has, not dropped
+            guide_features = F.avg_pool2d(guide_features, self.guide_pool, ceil_mode=True)
         return torch.cat([self.head(features), self.guide(guide_features)], 1)
 
     def embed(self, images: torch.Tensor) -> torch.Tensor:
@@ -182,6 +193,9 @@ class TCNModule(L.LightningModule):
         guide_conv_channels, guide_fc_dim: the guide head's sizes (``None``: the main head's
             ``conv_channels`` and ``fc_dim``); a lighter guide costs less training time. Its embedding has
             ``embedding_dim`` numbers either way, since ``guided_dtw`` splits the embedding into equal halves.
+        guide_pool: 1 (default): the guide reads the backbone's feature maps as they are. k > 1: averaged
+            over k x k cells first (16 x 16 maps become 8 x 8 at 2), which cuts the guide's conv work about
+            k^2 times, keeping its channels; the main head still reads the full maps.
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
@@ -221,6 +235,7 @@ class TCNModule(L.LightningModule):
         guide_detached: bool = False,
         guide_conv_channels: tuple[int, int, int, int] | None = None,
         guide_fc_dim: int | None = None,
+        guide_pool: int = 1,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         lr_schedule: str = "constant",
@@ -245,10 +260,12 @@ class TCNModule(L.LightningModule):
             names={"eps": "eps_seconds", "min_negative": "guide_negative_seconds"},
         )
         if guide_negative_seconds is None:
-            given = {"guide_detached": guide_detached, "guide_conv_channels": guide_conv_channels,
-                     "guide_fc_dim": guide_fc_dim}
-            for name, value in given.items():
-                if value not in (None, False):
+            given = {  # each option against its default (not ``in``: True == 1)
+                "guide_detached": (guide_detached, False), "guide_conv_channels": (guide_conv_channels, None),
+                "guide_fc_dim": (guide_fc_dim, None), "guide_pool": (guide_pool, 1),
+            }
+            for name, (value, default) in given.items():
+                if value != default or type(value) is not type(default):
                     raise FoldlabError(
                         f"TCNModule: {name}: {value!r} needs a guide head; set guide_negative_seconds "
                         f"(e.g. 2.0) or leave {name} out"
@@ -280,7 +297,13 @@ class TCNModule(L.LightningModule):
                     conv_channels if guide_conv_channels is None else guide_conv_channels,
                     fc_dim if guide_fc_dim is None else guide_fc_dim,
                 )
-        self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached)
+        if isinstance(guide_pool, bool) or not isinstance(guide_pool, int) or guide_pool < 1:
+            raise FoldlabError(
+                f"TCNModule: guide_pool must be an int >= 1 (k: the guide reads the features averaged over "
+                f"k x k cells; 1: as they are); got {guide_pool!r}"
+            )
+        self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached,
+                         guide_pool=guide_pool)
         self.loss_terms = LossTerms.from_spec(loss_terms)
         built = MINERS.build(miner)
         if not isinstance(built, Miner) and not callable(getattr(built, "mine", None)):
