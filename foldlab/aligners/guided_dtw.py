@@ -139,7 +139,8 @@ class GuidedDTWOnline(PackedOnlineAligner):
     Both passes keep every row they computed (:func:`foldlab.aligners.kernels.guided_online_step`), so a
     frame redoes only the rows whose guide match moved when the guide's path was backtracked from the new
     frame, not the prefix. Memory grows with the stream: about ``16 (M + 2 max_step) + 4 M`` bytes per frame
-    and expert of M frames (float32 experts), e.g. 11 MB for 15 experts of 300 frames over 1000 frames.
+    and expert of M frames (float32 experts), e.g. 11 MB for 15 experts of 300 frames over 1000 frames
+    (at ``weight`` 0 the guide's rows are not kept: half the first term).
     """
 
     def __init__(self, experts: Sequence[np.ndarray], aligner: GuidedDTW) -> None:
@@ -162,11 +163,12 @@ class GuidedDTWOnline(PackedOnlineAligner):
     def _grow(self, capacity: int) -> None:
         """Room for ``capacity`` frames, keeping the frames seen (doubling: amortised O(1) per frame)."""
         s, t, dtype = self.aligner.steps.max_step, self._t, self._yt.dtype
+        guided = capacity if self.aligner.weight > 0 else 0  # at weight 0 the guide's pass never runs
         states = []
         for e, m in enumerate(self.lengths.tolist()):
             # per frame: the guide's and main pass's rows, the main local costs, both paths, the path's cost
             new = {
-                "Dg": np.empty((capacity, m + 2 * s)), "Dm": np.empty((capacity, m + 2 * s)),
+                "Dg": np.empty((guided, m + 2 * s)), "Dm": np.empty((capacity, m + 2 * s)),
                 "LCm": np.empty((capacity, m), dtype=dtype), "gpath": np.empty(capacity, dtype=np.int64),
                 "mpath": np.empty(capacity, dtype=np.int64), "cum": np.empty(capacity),
             }
