@@ -104,6 +104,33 @@ def test_both_shipped_configs_parse(name, capsys, monkeypatch, tmp_path) -> None
     assert printed["trainer"]["max_steps"] == shipped["trainer"]["max_steps"]
 
 
+@pytest.mark.parametrize("name", sorted(p.stem for p in (REPO / "configs" / "experiment").glob("*.yaml")))
+def test_every_shipped_overlay_parses_over_the_quickstart(name, capsys, monkeypatch, tmp_path) -> None:
+    """`foldlab fit --config quickstart --config experiment/NAME --print_config`, as each overlay's header
+    says to run it: it parses, and every option it sets is in force (a misspelt one fails here)."""
+    from foldlab.train import run_lightning
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["foldlab"])
+    with pytest.raises(SystemExit) as done:
+        run_lightning(["fit", "--config", "quickstart", "--config", f"experiment/{name}", "--print_config"])
+    assert done.value.code in (None, 0)
+    printed = yaml.safe_load(capsys.readouterr().out)
+    overlay = yaml.safe_load((configs_dir() / "experiment" / f"{name}.yaml").read_text())
+    for section in ("model", "data", "trainer", "evaluate_args"):
+        for key, value in (overlay.get(section) or {}).items():
+            assert _holds(printed[section][key], value), (section, key, printed[section][key])
+
+
+def _holds(got, value) -> bool:
+    """``got`` is ``value``, its mappings completed with defaults (every key given has the value given)."""
+    if isinstance(value, dict):
+        return isinstance(got, dict) and all(k in got and _holds(got[k], v) for k, v in value.items())
+    if isinstance(value, list):
+        return isinstance(got, list) and len(got) == len(value) and all(map(_holds, got, value))
+    return got == value
+
+
 @pytest.mark.parametrize("name", sorted(p.stem for p in (REPO / "configs" / "sweep").glob("*.yaml")))
 def test_every_shipped_sweep_sets_only_options_that_exist(name, capsys, monkeypatch, tmp_path) -> None:
     """A packaged sweep loads, and its trials' configs parse as ``fit`` configs: the first trial's with every

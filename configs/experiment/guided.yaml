@@ -1,0 +1,15 @@
+# Overlay: the quickstart with a detached guide head and the guided aligner, the best recipe over seeds so far.
+#   foldlab fit --config quickstart --config experiment/guided
+# A second head on the backbone, the guide, is trained with negatives only beyond 2 s: it learns what changes over
+# seconds (the task's state), not the arms. Detached, it reads the backbone's features through a stop-gradient, so
+# the backbone and main head train exactly as the quickstart's. `guided_dtw` then follows the main half within 5
+# expert frames of the guide half's path (0.2 per frame beyond). Over seeds 0, 1, 2 (README "Training", thirteenth
+# round): 14.3 verdicts of 19 against the quickstart's 13.7 in distribution, 15.0 against 15.0 on the shifted look,
+# no seed losing one, the fake fold under 0.1 in every seed. It costs 1.25-1.34x the quickstart's training step
+# (benchmarks/bench_recipes.py), more than the quickstart's 10 minutes allow; a guide on 2 x 2-pooled features
+# (`model.guide_pool: 2`, 1.07x) lost verdicts (fourteenth round).
+model:
+  guide_negative_seconds: 2.0
+  guide_detached: true
+evaluate_args:
+  aligner: {name: guided_dtw, max_step: 6, free_step: 2, step_penalty: 0.4, band: 5, weight: 0.2}
