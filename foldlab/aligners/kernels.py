@@ -948,6 +948,13 @@ def _finish_row_in(lc, tab, k, w, src, p, s, f, lam, out):
         out[j] = lc[j] + out[j]
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _pad_row(D, i, s, m):
+    # the ``s`` infinities each side of row ``i``'s ``m`` cells, which the next row's window reads in place
+    D[i, :s] = np.inf
+    D[i, s + m :] = np.inf
+
+
 @njit(cache=True, nogil=True)
 def _progress_row(i, lc, D, s, f, lam, open_begin, buf_a, buf_b):
     """Row ``i`` of ``D`` (padded by ``s`` infinities each side) from row ``i - 1`` and the local costs
@@ -1020,8 +1027,7 @@ def progress_prior_pair(x, yt, start, stop, s, f, lam, open_begin, center, band,
     buf_b = np.empty(m + 2 * s, dtype=np.float64)
     D = np.empty((n, m + 2 * s), dtype=np.float64)
     for i in range(n):
-        D[i, :s] = np.inf
-        D[i, s + m :] = np.inf
+        _pad_row(D, i, s, m)
     rows, cols = blas_tiling(n, m, d, yt.itemsize)
     if rows > 0:
         ye, yblocks, xsq, ysq, tau, scratch = _local_cost_tiles(x, yt, start, stop, rows, cols)
@@ -1070,8 +1076,7 @@ def guided_online_step(
     prior = weight > 0
     low = t  # the lowest row whose guide match (so prior) changed
     if prior:
-        Dg[t, :s] = np.inf
-        Dg[t, s + m :] = np.inf
+        _pad_row(Dg, t, s, m)
         local_cost_row(xg, ytg, start, stop, lc)
         _progress_row(t, lc, Dg, s, f, lam, open_begin, buf_a, buf_b)
         j = _argmin(Dg[t, s : s + m])
@@ -1089,8 +1094,7 @@ def guided_online_step(
         lc[:] = LCm[i]
         if prior:
             _add_prior(lc, gpath[i], band, weight)
-        Dm[i, :s] = np.inf
-        Dm[i, s + m :] = np.inf
+        _pad_row(Dm, i, s, m)
         _progress_row(i, lc, Dm, s, f, lam, open_begin, buf_a, buf_b)
     j = _argmin(Dm[t, s : s + m])
     mpath[t] = j
