@@ -377,11 +377,49 @@ def test_a_detached_guide_leaves_the_main_head_training_exactly_as_without_it(da
 
     plain, detached = main_part(fit()), main_part(fit(guide_negative_seconds=2.0, guide_detached=True))
     shared = main_part(fit(guide_negative_seconds=2.0))
-    assert plain.keys() == detached.keys() == shared.keys()
-    assert all(torch.equal(plain[k], detached[k]) for k in plain)
+    subsampled = main_part(fit(guide_negative_seconds=2.0, guide_detached=True, guide_subsample=2))
+    assert plain.keys() == detached.keys() == shared.keys() == subsampled.keys()
+    assert all(torch.equal(plain[k], detached[k]) and torch.equal(plain[k], subsampled[k]) for k in plain)
     assert not all(torch.equal(plain[k], shared[k]) for k in plain)
     with pytest.raises(ValueError, match="guide_detached: True needs a guide head; set guide_negative_s"):
         TCNModule(**dict(TINY, guide_detached=True))
+
+
+def test_a_subsampled_guide_trains_on_every_kth_moment_in_turn(data) -> None:
+    """``guide_subsample: k``: in training the guide's loss is computed on every k-th moment (demo, time)
+    of the batch, with all its cameras, the k-th turning with the step; the main head's on every image.
+    Validation mines the guide on every image."""
+    L.seed_everything(0)
+    model = TCNModule(**dict(TINY, guide_negative_seconds=2.0, guide_detached=True, guide_subsample=2))
+    calls: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
+    mine = model.miner.mine
+
+    def spy(embeddings, demo, time, **kw):
+        calls.append((embeddings, demo, time))
+        return mine(embeddings, demo, time, **kw)
+
+    def pairs(demo: torch.Tensor, time: torch.Tensor) -> list[tuple[int, float]]:
+        return list(zip(demo.tolist(), time.tolist(), strict=True))
+
+    model.miner.mine = spy
+    batch = data["train"][0]
+    trainer(max_steps=2, limit_val_batches=0).fit(model, loader([batch, batch]))  # one batch, two steps
+    seen: set[tuple[int, float]] = set()
+    for step in (0, 1):
+        (main, demo, time), (guide, gdemo, gtime) = calls[2 * step : 2 * step + 2]
+        assert len(main) == len(batch["images"])
+        moments = sorted(set(pairs(demo, time)))
+        chosen = set(pairs(gdemo, gtime))
+        assert chosen == set(moments[step::2])  # every other moment, the other half at the next step
+        assert len(guide) == sum(m in chosen for m in pairs(demo, time))  # with all its cameras
+        seen |= chosen
+    assert seen == set(moments)
+    trainer().validate(model, loader([batch]), verbose=False)
+    assert len(calls) == 6 and len(calls[-1][0]) == len(batch["images"])
+    with pytest.raises(ValueError, match=r"guide_subsample must be an int >= 1"):
+        TCNModule(**dict(TINY, guide_negative_seconds=2.0, guide_subsample=0))
+    with pytest.raises(ValueError, match=r"guide_subsample: 2 needs a guide head"):
+        TCNModule(**dict(TINY, guide_subsample=2))
 
 
 def test_a_guide_head_can_be_lighter_than_the_main_one(data) -> None:

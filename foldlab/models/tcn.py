@@ -112,19 +112,29 @@ class TCN(nn.Module):
             self.to(memory_format=torch.channels_last)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
+        features = self.features(images)
+        if self.guide is None:
+            return self.head(features)
+        return torch.cat([self.head(features), self.guide_embedding(features)], 1)
+
+    def features(self, images: torch.Tensor) -> torch.Tensor:
+        """The backbone's feature maps (B, C, h, w), which both heads read."""
         if images.ndim != 4 or images.shape[1] != 3:
             raise FoldlabError(
                 f"TCN: images must be (B, 3, H, W) floats in [0, 1]; got shape {tuple(images.shape)}"
             )
         if self.channels_last:
             images = images.contiguous(memory_format=torch.channels_last)
-        features = self.backbone(images)
+        return self.backbone(images)
+
+    def guide_embedding(self, features: torch.Tensor) -> torch.Tensor:
+        """The guide half from :meth:`features` (of all images or of some: training may give it a subset)."""
         if self.guide is None:
-            return self.head(features)
+            raise FoldlabError("TCN: this model has no guide head")
         guide_features = features.detach() if self.guide_detached else features
         if self.guide_pool > 1:  # ceil_mode: a last partial cell is averaged over what it has, not dropped
             guide_features = F.avg_pool2d(guide_features, self.guide_pool, ceil_mode=True)
-        return torch.cat([self.head(features), self.guide(guide_features)], 1)
+        return self.guide(guide_features)
 
     def embed(self, images: torch.Tensor) -> torch.Tensor:
         """Embeddings without gradients (the caller chooses train/eval mode; inference wants ``eval()``)."""
@@ -196,6 +206,10 @@ class TCNModule(L.LightningModule):
         guide_pool: 1 (default): the guide reads the backbone's feature maps as they are. k > 1: averaged
             over k x k cells first (16 x 16 maps become 8 x 8 at 2), which cuts the guide's conv work about
             k^2 times, keeping its channels; the main head still reads the full maps.
+        guide_subsample: 1 (default): the guide's loss is computed on every image of a training batch. k > 1:
+            on every k-th moment (demo, time) with all its cameras, the k-th turning with the step (about k
+            times less guide work per step; validation and inference embed every image). The main head is
+            trained on every image either way.
         lr, weight_decay: Adam's.
         lr_schedule: ``"constant"`` (the paper's) or ``"cosine"``: the rate decays from ``lr`` to 0 over
             training (``trainer.max_steps`` / ``max_epochs``), which settles the embedding at the end of a
@@ -236,6 +250,7 @@ class TCNModule(L.LightningModule):
         guide_conv_channels: tuple[int, int, int, int] | None = None,
         guide_fc_dim: int | None = None,
         guide_pool: int = 1,
+        guide_subsample: int = 1,
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         lr_schedule: str = "constant",
@@ -263,6 +278,7 @@ class TCNModule(L.LightningModule):
             given = {  # each option against its default (not ``in``: True == 1)
                 "guide_detached": (guide_detached, False), "guide_conv_channels": (guide_conv_channels, None),
                 "guide_fc_dim": (guide_fc_dim, None), "guide_pool": (guide_pool, 1),
+                "guide_subsample": (guide_subsample, 1),
             }
             for name, (value, default) in given.items():
                 if value != default or type(value) is not type(default):
@@ -301,6 +317,11 @@ class TCNModule(L.LightningModule):
             raise FoldlabError(
                 f"TCNModule: guide_pool must be an int >= 1 (k: the guide reads the features averaged over "
                 f"k x k cells; 1: as they are); got {guide_pool!r}"
+            )
+        if isinstance(guide_subsample, bool) or not isinstance(guide_subsample, int) or guide_subsample < 1:
+            raise FoldlabError(
+                f"TCNModule: guide_subsample must be an int >= 1 (k: the guide trains on every k-th moment "
+                f"of a batch; 1: on all); got {guide_subsample!r}"
             )
         self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached,
                          guide_pool=guide_pool)
@@ -347,13 +368,28 @@ class TCNModule(L.LightningModule):
                 f"model.image_size to the data's image_size (evaluation resizes frames to image_size)"
             )
 
+    def _guide_moments(self, batch: Mapping[str, torch.Tensor], every: int) -> torch.Tensor | None:
+        """Which images the guide trains on when ``guide_subsample`` is k > 1: every k-th moment (demo,
+        time) of the batch with all its cameras, the k-th shifting with the step, so that over k steps it
+        sees every moment. Chosen without drawing random numbers, so the rest of the run draws as without it.
+        ``None``: every image."""
+        if every <= 1:
+            return None
+        moments = torch.stack([batch["demo"].double(), batch["time"].double()], 1)
+        _, moment = torch.unique(moments, dim=0, return_inverse=True)
+        return torch.nonzero(moment % every == self.global_step % every).flatten()
+
     def _step(self, batch: Mapping[str, torch.Tensor], stage: str) -> torch.Tensor:
         self._check_batch(batch)
-        embeddings = self.model(batch["images"])
         guide = None
-        if self.model.guide is not None:  # [main | guide]: the main half is what the paper's loss trains
-            d = int(self.hparams.embedding_dim)
-            embeddings, guide = embeddings[:, :d], embeddings[:, d:]
+        if self.model.guide is None:
+            embeddings = self.model(batch["images"])
+        else:  # [main | guide]: the main half is what the paper's loss trains, on every image
+            features = self.model.features(batch["images"])
+            embeddings = self.model.head(features)
+            every = int(self.hparams.get("guide_subsample") or 1) if stage == "train" else 1
+            guided = self._guide_moments(batch, every)
+            guide = self.model.guide_embedding(features if guided is None else features[guided])
         eps, margin = float(self.hparams.eps_seconds), float(self.hparams.margin)
         window = self.hparams.get("min_negative_seconds")
         graded = self.hparams.get("graded_margin_seconds")
@@ -380,8 +416,10 @@ class TCNModule(L.LightningModule):
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
         if guide is not None:  # the guide head: the same loss with negatives only beyond its window
             far = float(self.hparams.guide_negative_seconds)
-            found = self.miner.mine(guide.detach(), batch["demo"], batch["time"], eps=eps, margin=margin,
-                                    min_negative=far)
+            demo, time = batch["demo"], batch["time"]
+            if guided is not None:
+                demo, time = demo[guided], time[guided]
+            found = self.miner.mine(guide.detach(), demo, time, eps=eps, margin=margin, min_negative=far)
             guide_loss = triplet_margin_loss(guide, found, margin)
             logs[f"{stage}/guide_loss"] = guide_loss.detach()
             logs[f"{stage}/guide_frac_pos_closer"] = found.metrics["frac_pos_closer"].float()
