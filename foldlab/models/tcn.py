@@ -142,6 +142,12 @@ class TCN(nn.Module):
             return self(images)
 
 
+def _check_factor(name: str, value: Any, meaning: str) -> None:
+    """A guide option k: an int >= 1, where 1 leaves the guide as it is."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise FoldlabError(f"TCNModule: {name} must be an int >= 1 (k: {meaning}; 1: off); got {value!r}")
+
+
 def _backbone_spec(spec: str | Mapping[str, Any]) -> dict[str, Any]:
     if isinstance(spec, str):
         return {"name": spec}
@@ -313,16 +319,8 @@ class TCNModule(L.LightningModule):
                     conv_channels if guide_conv_channels is None else guide_conv_channels,
                     fc_dim if guide_fc_dim is None else guide_fc_dim,
                 )
-        if isinstance(guide_pool, bool) or not isinstance(guide_pool, int) or guide_pool < 1:
-            raise FoldlabError(
-                f"TCNModule: guide_pool must be an int >= 1 (k: the guide reads the features averaged over "
-                f"k x k cells; 1: as they are); got {guide_pool!r}"
-            )
-        if isinstance(guide_subsample, bool) or not isinstance(guide_subsample, int) or guide_subsample < 1:
-            raise FoldlabError(
-                f"TCNModule: guide_subsample must be an int >= 1 (k: the guide trains on every k-th moment "
-                f"of a batch; 1: on all); got {guide_subsample!r}"
-            )
+        _check_factor("guide_pool", guide_pool, "the guide reads the features averaged over k x k cells")
+        _check_factor("guide_subsample", guide_subsample, "the guide trains on every k-th moment of a batch")
         self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached,
                          guide_pool=guide_pool)
         self.loss_terms = LossTerms.from_spec(loss_terms)
