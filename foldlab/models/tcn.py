@@ -73,6 +73,16 @@ def triplet_margin_loss(embeddings: torch.Tensor, triplets: Triplets, margin: fl
     return torch.relu(d_ap - d_an + m).mean()
 
 
+_POOLED = "the guide reads the features averaged over k x k cells"
+_SUBSAMPLED = "the guide trains on every k-th moment of a batch"
+
+
+def _check_factor(owner: str, name: str, value: Any, meaning: str) -> None:
+    """A guide option k: an int >= 1, where 1 leaves the guide as it is."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise FoldlabError(f"{owner}: {name} must be an int >= 1 (k: {meaning}; 1: off); got {value!r}")
+
+
 class TCN(nn.Module):
     """Backbone + :class:`EmbeddingHead`: images (B, 3, H, W) in [0, 1] -> embeddings (B, d).
 
@@ -96,8 +106,7 @@ class TCN(nn.Module):
         super().__init__()
         if guide_detached and guide is None:
             raise FoldlabError("TCN: guide_detached needs a guide head; pass guide= or leave it False")
-        if isinstance(guide_pool, bool) or not isinstance(guide_pool, int) or guide_pool < 1:
-            raise FoldlabError(f"TCN: guide_pool must be an int >= 1 (1: no pooling); got {guide_pool!r}")
+        _check_factor("TCN", "guide_pool", guide_pool, _POOLED)
         if guide_pool > 1 and guide is None:
             raise FoldlabError("TCN: guide_pool needs a guide head; pass guide= or leave it 1")
         if not hasattr(backbone, "out_channels"):
@@ -140,12 +149,6 @@ class TCN(nn.Module):
         """Embeddings without gradients (the caller chooses train/eval mode; inference wants ``eval()``)."""
         with torch.no_grad():
             return self(images)
-
-
-def _check_factor(name: str, value: Any, meaning: str) -> None:
-    """A guide option k: an int >= 1, where 1 leaves the guide as it is."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise FoldlabError(f"TCNModule: {name} must be an int >= 1 (k: {meaning}; 1: off); got {value!r}")
 
 
 def _backbone_spec(spec: str | Mapping[str, Any]) -> dict[str, Any]:
@@ -292,6 +295,8 @@ class TCNModule(L.LightningModule):
                         f"TCNModule: {name}: {value!r} needs a guide head; set guide_negative_seconds "
                         f"(e.g. 2.0) or leave {name} out"
                     )
+        _check_factor("TCNModule", "guide_pool", guide_pool, _POOLED)
+        _check_factor("TCNModule", "guide_subsample", guide_subsample, _SUBSAMPLED)
         if not (lr > 0):
             raise FoldlabError(f"TCNModule: lr must be > 0; got {lr!r}")
         if lr_schedule not in LR_SCHEDULES:
@@ -319,8 +324,6 @@ class TCNModule(L.LightningModule):
                     conv_channels if guide_conv_channels is None else guide_conv_channels,
                     fc_dim if guide_fc_dim is None else guide_fc_dim,
                 )
-        _check_factor("guide_pool", guide_pool, "the guide reads the features averaged over k x k cells")
-        _check_factor("guide_subsample", guide_subsample, "the guide trains on every k-th moment of a batch")
         self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached,
                          guide_pool=guide_pool)
         self.loss_terms = LossTerms.from_spec(loss_terms)
@@ -379,7 +382,7 @@ class TCNModule(L.LightningModule):
 
     def _step(self, batch: Mapping[str, torch.Tensor], stage: str) -> torch.Tensor:
         self._check_batch(batch)
-        guide = None
+        guide, guided = None, None  # the guide half, and which images it is of (None: all)
         if self.model.guide is None:
             embeddings = self.model(batch["images"])
         else:  # [main | guide]: the main half is what the paper's loss trains, on every image
