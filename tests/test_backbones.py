@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import re
 
 import pytest
 import timm
@@ -179,3 +180,24 @@ def test_pretrained_true_asks_timm_for_its_usual_download(monkeypatch) -> None:
     built = [c for c in calls if c.get("out_indices") == (2,)]
     assert built and built[0]["pretrained"] is True and built[0]["features_only"] is True
     assert backbone.out_channels == 128
+
+
+def test_small_cnn_kernels_set_each_layers_kernel_and_the_depth(tmp_path) -> None:
+    images = torch.rand(2, 3, 64, 64)
+    full = BACKBONES.build({"name": "small_cnn", "width": 8, "reduction": 4})
+    last_1x1 = BACKBONES.build({"name": "small_cnn", "width": 8, "reduction": 4, "kernels": [3, 3, 3, 1]})
+    three = BACKBONES.build({"name": "small_cnn", "width": 8, "reduction": 4, "kernels": [3, 3, 3]})
+    kernels = [m.kernel_size for m in last_1x1.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert kernels == [(3, 3)] * 3 + [(1, 1)]
+    assert len(three.body) == 3 and three.out_channels == 32
+    # Every variant keeps the contract: the same map shape for the heads, at the same resolution.
+    for net in (full, last_1x1, three):
+        assert net.eval()(images).shape == (2, 32, 16, 16)
+    # Weights saved from one depth are refused by another, naming the layout the file was checked against.
+    torch.save(three.state_dict(), saved := tmp_path / "three.pth")
+    with pytest.raises(WeightsError, match=r"kernels=\[3, 3, 3, 3\].*missing keys: body\.3"):
+        BACKBONES.build({"name": "small_cnn", "width": 8, "reduction": 4, "pretrained": str(saved)})
+    for bad in ([3, 3], [3, 3, 3, 2], [3, 3, 3, True]):  # True == 1, but it is no kernel size
+        expected = r"kernels must be 3 or 4 kernel sizes.*got \(" + re.escape(str(bad)[1:-1])
+        with pytest.raises(ValueError, match=expected):
+            BACKBONES.build({"name": "small_cnn", "kernels": bad})
