@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_train import hardware  # noqa: E402
 
-from foldlab.aligners.guided_dtw import GuidedDTW  # noqa: E402
+from foldlab.aligners.guided_dtw import STREAM_WINDOW, GuidedDTW  # noqa: E402
 
 
 def walk(rng: np.random.Generator, n: int, d: int, step: float = 0.15) -> np.ndarray:
@@ -44,11 +44,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dim", type=int, default=32, help="each half's size")
     p.add_argument("--at", default="100,500,1000,1500", help="frames at which to time a window of frames")
     p.add_argument("--window", type=int, default=20, help="frames timed (median) at each point")
+    p.add_argument("--stream-window", type=int, default=STREAM_WINDOW,
+                   help="frames of rows the stream keeps (guided_dtw's stream_window; default %(default)s)")
     args = p.parse_args(argv)
     rng = np.random.default_rng(0)
     experts = [walk(rng, args.expert_frames, args.dim) for _ in range(args.experts)]
     query = walk(rng, args.frames, args.dim)
-    aligner = GuidedDTW(max_step=6, free_step=2, step_penalty=0.4, band=5, weight=0.2)
+    steps = dict(max_step=6, free_step=2, step_penalty=0.4, band=5, weight=0.2)
+    aligner = GuidedDTW(**steps, stream_window=args.stream_window)
     points = [int(a) for a in args.at.split(",") if int(a) <= args.frames]
     own = aligner.online(experts)
     own.step(query[0])  # compile outside the timings
@@ -80,6 +83,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nGuidedDTWOnline over the whole stream of {len(ms)} frames: {sum(ms) / 1e3:.1f} s, "
           f"{statistics.fmean(ms):.2f} ms/frame on average, median {statistics.median(ms):.2f}, "
           f"slowest {max(ms):.0f} ms")
+    # the same stream keeping every frame: what the window saves, and whether any answer differs
+    exact = GuidedDTW(**steps, stream_window=None).online(experts)
+    own.reset()
+    differ = 0
+    for t in range(points[-1]):
+        differ += own.step(query[t])[0].tolist() != exact.step(query[t])[0].tolist()
+    print(f"held: {own.nbytes() / 1e6:.1f} MB with stream_window {args.stream_window} against "
+          f"{exact.nbytes() / 1e6:.1f} MB keeping every frame; {own.cut_frames} cut frame(s), {differ} "
+          f"frame(s) whose matched expert frames differ from the exact stream's")
     return 0
 
 

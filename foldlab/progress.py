@@ -340,9 +340,18 @@ class ProgressStream:
         self.t = 0
         #: the details of the last update (C candidates x 1 frame)
         self.last: ProgressDetails | None = None
+        self._cut_before = 0  # cut frames of the demos before the last reset
+
+    @property
+    def cut_frames(self) -> int:
+        """Frames, since this stream was made, where a bounded streaming aligner (``guided_dtw``'s
+        ``stream_window``) forgot a match that the whole prefix's alignment would still have moved: 0 means
+        every answer was the exact one. Summed over channels; aligners that forget nothing count 0."""
+        return self._cut_before + sum(int(getattr(o, "cut_frames", 0)) for o in self._online)
 
     def reset(self) -> None:
         """Start a new demo."""
+        self._cut_before = self.cut_frames
         for o in self._online:
             o.reset()
         self.t = 0

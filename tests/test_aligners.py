@@ -588,3 +588,35 @@ def test_guided_dtw_bad_options_are_named(kwargs, message):
 def test_guided_dtw_needs_two_halves(rng):
     with pytest.raises(ValueError, match=r"the query embeddings have 5 values per frame; guided_dtw needs"):
         ALIGNERS.build("guided_dtw").align(rng.normal(size=(4, 5)), rng.normal(size=(6, 5)))
+
+
+def test_a_windowed_guided_stream_holds_bounded_rows_and_is_exact_until_a_cut(rng):
+    """``stream_window`` bounds what a guided stream holds however long it runs; its answers are the whole
+    prefix's alignment exactly until ``cut_frames`` reports a backtrack that reached a final frame."""
+    kw = dict(max_step=4, free_step=1, step_penalty=0.2, band=2, weight=0.5)
+    walk = lambda n: 0.3 * np.cumsum(rng.normal(size=(n, 16)), 0)  # noqa: E731
+    experts = [walk(int(m)) for m in (25, 40, 33)]
+    # A slow, noisy run through the first expert: its paths settle, so forgetting changes nothing.
+    settled = np.repeat(experts[0], 8, axis=0) + 0.05 * rng.normal(size=(200, 16))
+    wandering = walk(300)  # no expert's order: paths re-route far back, so small windows cut
+    for x, window in ((settled, 20), (wandering, 1), (wandering, 3), (wandering, 20)):
+        exact = GuidedDTW(**kw, stream_window=None).online(experts)
+        stream = GuidedDTW(**kw, stream_window=window).online(experts)
+        sizes, first_cut = set(), None
+        for t in range(len(x)):
+            want, got = exact.step(x[t]), stream.step(x[t])
+            first_cut = t if first_cut is None and stream.cut_frames else first_cut
+            if first_cut is None:
+                assert got[0].tolist() == want[0].tolist() and got[1].tolist() == want[1].tolist()
+            sizes.add(stream.nbytes())
+        assert len(sizes) <= 4 and max(sizes) < exact.nbytes() / 4  # it stopped growing, far below exact's
+        if x is settled:
+            assert stream.cut_frames == 0  # many frames forgotten, every answer exact
+        elif window == 1:
+            assert stream.cut_frames > 0
+    stream.reset()
+    assert stream.cut_frames == 0 and stream.t == 0
+    assert stream.step(x[0])[1].tolist() == [GuidedDTW(**kw).align(x[:1], e).cost for e in experts]
+    for bad in (0, True, 2.5, "600"):
+        with pytest.raises(ValueError, match=r"stream_window must be a whole number of frames >= 1, or null"):
+            GuidedDTW(stream_window=bad)

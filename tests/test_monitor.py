@@ -88,6 +88,9 @@ def test_a_short_run_keeps_every_frame_and_the_exact_statistics() -> None:
     assert info["latency_exact"] and info["series_every"] == 1 and info["final_progress"] == 1.0
     assert info["executions"] == [{"execution": 1, "start_frame": 0, "end_frame": 499, "frames": 500,
                                    "final_progress": 1.0, "peak_progress": 1.0, "completed": True}]
+    assert info["stream_cut_frames"] == 0 and "stream_window" not in summary.report()
+    summary.stream_cut_frames = 3  # a bounded guided stream forgot too soon: the report says what to do
+    assert "3 frame(s) streamed with a match older than the aligner's stream_window" in summary.report()
 
 
 def test_memory_stays_bounded_and_percentiles_stay_within_1_percent_on_a_long_run() -> None:

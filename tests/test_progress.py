@@ -224,3 +224,25 @@ def test_per_camera_coordinates_given_as_arrays_reproduce_the_computed_ones() ->
     np.testing.assert_array_equal(given.score(demo), computed.score(demo))
     with pytest.raises(FoldlabError, match=r"\(2, 40\) for one row per channel"):
         ProgressEstimator(experts, cameras="per_camera", coordinate=[rows[0][:, :10], rows[1]])
+
+
+def test_a_stream_counts_the_frames_a_bounded_guided_stream_may_have_answered_inexactly() -> None:
+    rng = np.random.default_rng(3)
+    walk = lambda n: 0.3 * np.cumsum(rng.normal(size=(2, n, 8)), 1)  # noqa: E731 (2 cameras, [main | guide])
+    experts = [walk(30), walk(40)]
+    x = walk(200)  # no expert's order: paths re-route far back
+    counts = {}
+    for window in (None, 1):
+        aligner = {"name": "guided_dtw", "max_step": 4, "stream_window": window}
+        est = ProgressEstimator(experts, aligner=aligner, cameras="per_camera")
+        stream = est.stream()
+        for t in range(x.shape[1]):
+            stream.update(x[:, t])
+        counts[window] = stream.cut_frames
+        stream.reset()  # a new demo: the count goes on from the last one
+        assert stream.cut_frames == counts[window]
+    assert counts[None] == 0 and counts[1] > 0
+    # Aligners that forget nothing count none.
+    plain = ProgressEstimator(experts, aligner="progress_dtw").stream()
+    plain.update(x[:, 0])
+    assert plain.cut_frames == 0

@@ -39,7 +39,9 @@ from foldlab.aligners.progress_dtw import ProgressDTW
 from foldlab.errors import FoldlabError
 from foldlab.registry import ALIGNERS
 
-__all__ = ["GuidedDTW", "GuidedDTWOnline", "split_halves"]
+__all__ = ["STREAM_WINDOW", "GuidedDTW", "GuidedDTWOnline", "split_halves"]
+
+STREAM_WINDOW = 600  # frames: a minute at 10 fps; on the test split paths never changed 100 frames back
 
 
 def split_halves(x: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -63,6 +65,9 @@ class GuidedDTW(Aligner):
         band: expert frames either side of the guide's match where the main embedding decides alone.
         weight: the cost of each expert frame a match lies beyond the band, in local-cost units (the
             distance between main halves); 0 switches the guide off.
+        stream_window: frames of the past a stream (:meth:`online`) keeps rows for, so its memory stays
+            bounded on an hours-long stream; matches older than that are final. ``None`` keeps every frame
+            (exact, memory growing with the stream). ``align`` always aligns the whole query.
     """
 
     def __init__(
@@ -74,6 +79,7 @@ class GuidedDTW(Aligner):
         weight: float = 0.2,
         open_begin: bool = False,
         dtype: Literal["float32", "float64"] = "float32",
+        stream_window: int | None = STREAM_WINDOW,
     ) -> None:
         self.steps = ProgressDTW(max_step, free_step, step_penalty, open_begin, dtype)  # checks the steps
         if isinstance(band, bool) or not isinstance(band, (int, np.integer)) or band < 0:
@@ -87,8 +93,15 @@ class GuidedDTW(Aligner):
                 f"guided_dtw: weight must be a finite number >= 0 (cost per expert frame beyond the band); "
                 f"got {weight!r}"
             )
+        bad_window = isinstance(stream_window, bool) or not isinstance(stream_window, (int, np.integer))
+        if stream_window is not None and (bad_window or stream_window < 1):
+            raise FoldlabError(
+                f"guided_dtw: stream_window must be a whole number of frames >= 1, or null to keep every "
+                f"frame; got {stream_window!r}"
+            )
         self.band = int(band)
         self.weight = w
+        self.stream_window = None if stream_window is None else int(stream_window)
 
     def guide_path(self, query: np.ndarray, expert: np.ndarray) -> np.ndarray:
         """The guide pass: the matched expert frame of every query frame (N,) on the guide halves."""
@@ -128,7 +141,8 @@ class GuidedDTW(Aligner):
         st = self.steps
         return (
             f"GuidedDTW(max_step={st.max_step}, free_step={st.free_step}, step_penalty={st.step_penalty}, "
-            f"band={self.band}, weight={self.weight}, open_begin={st.open_begin})"
+            f"band={self.band}, weight={self.weight}, open_begin={st.open_begin}, "
+            f"stream_window={self.stream_window})"
         )
 
 
@@ -136,11 +150,16 @@ class GuidedDTWOnline(PackedOnlineAligner):
     """``guided_dtw``, streaming: ``step`` after frames ``x[0..t]`` returns, for every expert, the end and
     cost of ``GuidedDTW(...).align(x[:t + 1], expert)``.
 
-    Both passes keep every row they computed (:func:`foldlab.aligners.kernels.guided_online_step`), so a
+    Both passes keep the rows they computed (:func:`foldlab.aligners.kernels.guided_online_step`), so a
     frame redoes only the rows whose guide match moved when the guide's path was backtracked from the new
-    frame, not the prefix. Memory grows with the stream: about ``16 (M + 2 max_step) + 4 M`` bytes per frame
-    and expert of M frames (float32 experts), e.g. 11 MB for 15 experts of 300 frames over 1000 frames
-    (at ``weight`` 0 the guide's rows are not kept: half the first term).
+    frame, not the prefix. They keep them for the last ``stream_window`` frames (the aligner's; up to a
+    quarter more, the slack that makes forgetting cheap): about ``16 (M + 2 max_step) + 4 M`` bytes per frame
+    and expert of M frames (float32 experts; at ``weight`` 0 the guide's rows are not kept: half the first
+    term), e.g. 70 MB for 15 experts of 300 frames at the default window of 600, however long the stream
+    (:meth:`nbytes`). Older matches are final. The answers are ``align``'s exactly until a backtrack reaches
+    a final frame still changing the path; ``cut_frames`` counts the frames where one did (on the
+    quickstart's test split with a guided checkpoint: none at a window of 100 frames, 3 of 10,653 at 30,
+    and no reported match differed; README "Streaming").
     """
 
     def __init__(self, experts: Sequence[np.ndarray], aligner: GuidedDTW) -> None:
@@ -158,11 +177,24 @@ class GuidedDTWOnline(PackedOnlineAligner):
             for m in self.lengths.tolist()
         ]
         self._capacity = 0
-        self._grow(64)
+        self._base = 0  # the first frame whose rows are held
+        self.cut_frames = 0
+        window = aligner.stream_window  # rows held: at most the window and a quarter more (the slack to move)
+        self._limit = None if window is None else window + max(16, window // 4)
+        self._grow(64 if self._limit is None else min(64, self._limit))
+
+    def reset(self) -> None:
+        super().reset()
+        self._base = 0
+        self.cut_frames = 0
+
+    def nbytes(self) -> int:
+        """Bytes of the rows and per-frame values this stream holds (bounded by ``stream_window``)."""
+        return self._xm.nbytes + sum(rows.nbytes for state in self._states for rows in state.values())
 
     def _grow(self, capacity: int) -> None:
-        """Room for ``capacity`` frames, keeping the frames seen (doubling: amortised O(1) per frame)."""
-        s, t, dtype = self.aligner.steps.max_step, self._t, self._yt.dtype
+        """Room for ``capacity`` frames' rows, keeping those held (doubling: amortised O(1) per frame)."""
+        s, held, dtype = self.aligner.steps.max_step, self._t - self._base, self._yt.dtype
         guided = capacity if self.aligner.weight > 0 else 0  # at weight 0 the guide's pass never runs
         states = []
         for e, m in enumerate(self.lengths.tolist()):
@@ -174,25 +206,42 @@ class GuidedDTWOnline(PackedOnlineAligner):
             }
             if self._capacity:
                 for key, rows in new.items():
-                    rows[:t] = self._states[e][key][:t]
+                    rows[:held] = self._states[e][key][:held]
             states.append(new)
         xm = np.empty((capacity, self.dim // 2), dtype=dtype)
         if self._capacity:
-            xm[:t] = self._xm[:t]
+            xm[:held] = self._xm[:held]
         self._states, self._xm, self._capacity = states, xm, capacity
+
+    def _make_room(self) -> None:
+        """Room for one more frame's rows: grow, or, with a window, forget the oldest frames beyond it."""
+        if self._limit is None or self._capacity < self._limit:
+            self._grow(2 * self._capacity if self._limit is None else min(2 * self._capacity, self._limit))
+            return
+        window = self.aligner.stream_window
+        drop = self._capacity - window  # keep the last ``window`` frames' rows, moved to the front
+        for state in self._states:
+            for rows in state.values():
+                if len(rows):
+                    rows[:window] = rows[drop:].copy()
+        self._xm[:window] = self._xm[drop:].copy()
+        self._base += drop
 
     def step(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(self._check_frame(frame), dtype=self._yt.dtype)
-        if self._t == self._capacity:
-            self._grow(2 * self._capacity)
+        if self._t - self._base == self._capacity:
+            self._make_room()
         h, t, a = self.dim // 2, self._t, self.aligner
         xm, xg = x[:h], x[h:]
+        cut = False
         for e, (state, (lc, buf_a, buf_b)) in enumerate(zip(self._states, self._scratch, strict=True)):
-            self._idx[e] = K.guided_online_step(
-                t, xm, xg, self._ytm, self._ytg, int(self._eoff[e]), int(self._eoff[e + 1]),
+            self._idx[e], cut_e = K.guided_online_step(
+                t, self._base, xm, xg, self._ytm, self._ytg, int(self._eoff[e]), int(self._eoff[e + 1]),
                 *a.steps.kernel_steps, float(a.band), a.weight, state["Dg"], state["Dm"], state["LCm"],
                 self._xm, state["gpath"], state["mpath"], state["cum"], lc, buf_a, buf_b,
             )
-            self._cost[e] = state["cum"][t]
+            self._cost[e] = state["cum"][t - self._base]
+            cut = cut or cut_e
+        self.cut_frames += cut
         self._t += 1
         return self._idx.copy(), self._cost.copy()

@@ -1058,62 +1058,77 @@ def progress_prior_pair(x, yt, start, stop, s, f, lam, open_begin, center, band,
 
 @njit(cache=True, nogil=True)
 def guided_online_step(
-    t, xm, xg, ytm, ytg, start, stop, s, f, lam, open_begin, band, weight,
+    t, base, xm, xg, ytm, ytg, start, stop, s, f, lam, open_begin, band, weight,
     Dg, Dm, LCm, Xm, gpath, mpath, cum, lc, buf_a, buf_b,
 ):
     """Query frame ``t`` of a guided stream against one expert (``ytm``/``ytg[:, start:stop]``, its main and
-    guide halves): afterwards ``mpath[:t + 1]`` and ``cum[t]`` are :func:`progress_prior_pair`'s path and cost
-    for the prefix ``x[:t + 1]``, with the guide's prefix path as the prior. Returns ``mpath[t]``.
+    guide halves): afterwards ``mpath[t]`` and ``cum[t]`` are :func:`progress_prior_pair`'s path end and
+    cost for the prefix ``x[:t + 1]``, with the guide's prefix path as the prior. Returns ``(mpath[t],
+    cut)``.
 
-    Both passes keep all their rows (``Dg``, ``Dm``: (capacity, M + 2 s), padded). The guide's rows only
-    grow, since its recursion is causal; its path over the prefix is backtracked from the new end until
-    it meets the previous frame's path, below which nothing changes. Main rows are recomputed from the
-    lowest guide frame that moved (the prior of those rows changed), from the stored local costs ``LCm``;
-    the main path is backtracked until it meets the previous one below that frame, and its cost ``cum``
-    (the path's direct local costs and steps, summed as :func:`progress_path_cost` sums them) is redone
-    from where the path changed. A frame costs O(rows that changed x M), not O(t x M)."""
+    Both passes keep their rows (``Dg``, ``Dm``: padded, M + 2 s wide), as do the per-frame arrays (``LCm``,
+    ``Xm``, ``gpath``, ``mpath``, ``cum``); row ``r`` of each holds frame ``base + r`` (``base`` 0: every
+    frame since the start). The guide's rows only grow, since its recursion is causal; its path over the
+    prefix is backtracked from the new end until it meets the previous frame's path, below which nothing
+    changes. Main rows are recomputed from the lowest guide frame that moved (the prior of those rows
+    changed), from the stored local costs ``LCm``; the main path is backtracked until it meets the previous
+    one below that frame, and its cost ``cum`` (the path's direct local costs and steps, summed as
+    :func:`progress_path_cost` sums them) is redone from where the path changed. A frame costs O(rows that
+    changed x M), not O(t x M).
+
+    With ``base`` > 0 the frames before ``base`` are gone and frame ``base`` is final: a backtrack stops
+    above it. ``cut`` is True when one reached it still changing the path, the one case where the answer
+    may differ from the whole prefix's alignment."""
     m = stop - start
     prior = weight > 0
-    low = t  # the lowest row whose guide match (so prior) changed
+    cut = False
+    r = t - base
+    low = t  # the lowest frame whose guide match (so prior) changed
     if prior:
-        _pad_row(Dg, t, s, m)
+        _pad_row(Dg, r, s, m)
         local_cost_row(xg, ytg, start, stop, lc)
-        _progress_row(t, lc, Dg, s, f, lam, open_begin, buf_a, buf_b)
-        j = _argmin(Dg[t, s : s + m])
-        gpath[t] = j
-        for i in range(t, 0, -1):
-            k = _step_argmin(Dg[i - 1, s : s + m], j, s, f, lam)
-            if k == gpath[i - 1]:
+        _progress_row(r, lc, Dg, s, f, lam, open_begin, buf_a, buf_b)
+        j = _argmin(Dg[r, s : s + m])
+        gpath[r] = j
+        for i in range(t, base, -1):
+            k = _step_argmin(Dg[i - 1 - base, s : s + m], j, s, f, lam)
+            if k == gpath[i - 1 - base]:
                 break
-            gpath[i - 1] = k
+            if i - 1 == base and base > 0:  # frame ``base`` is final
+                cut = True
+                break
+            gpath[i - 1 - base] = k
             low = i - 1
             j = k
-    Xm[t] = xm
-    local_cost_row(xm, ytm, start, stop, LCm[t])
+    Xm[r] = xm
+    local_cost_row(xm, ytm, start, stop, LCm[r])
     for i in range(low, t + 1):
-        lc[:] = LCm[i]
+        lc[:] = LCm[i - base]
         if prior:
-            _add_prior(lc, gpath[i], band, weight)
-        _pad_row(Dm, i, s, m)
-        _progress_row(i, lc, Dm, s, f, lam, open_begin, buf_a, buf_b)
-    j = _argmin(Dm[t, s : s + m])
-    mpath[t] = j
+            _add_prior(lc, gpath[i - base], band, weight)
+        _pad_row(Dm, i - base, s, m)
+        _progress_row(i - base, lc, Dm, s, f, lam, open_begin, buf_a, buf_b)
+    j = _argmin(Dm[r, s : s + m])
+    mpath[r] = j
     changed = t
-    for i in range(t, 0, -1):
-        k = _step_argmin(Dm[i - 1, s : s + m], j, s, f, lam)
-        if i - 1 < low and k == mpath[i - 1]:  # rows below ``low`` are as before: so is the path
+    for i in range(t, base, -1):
+        k = _step_argmin(Dm[i - 1 - base, s : s + m], j, s, f, lam)
+        if i - 1 < low and k == mpath[i - 1 - base]:  # rows below ``low`` are as before: so is the path
             break
-        mpath[i - 1] = k
+        if i - 1 == base and base > 0:  # below ``low`` (which is above ``base``) and the path moved
+            cut = True
+            break
+        mpath[i - 1 - base] = k
         changed = i - 1
         j = k
     for i in range(changed, t + 1):
-        c = direct_cost(Xm[i], ytm, start + mpath[i])
+        c = direct_cost(Xm[i - base], ytm, start + mpath[i - base])
         if i == 0:
             cum[0] = np.float64(c)
         else:
-            d = abs(mpath[i] - mpath[i - 1])
-            cum[i] = c + (cum[i - 1] if d <= f else cum[i - 1] + lam * (d - f))
-    return mpath[t]
+            d = abs(mpath[i - base] - mpath[i - 1 - base])
+            cum[i - base] = c + (cum[i - 1 - base] if d <= f else cum[i - 1 - base] + lam * (d - f))
+    return mpath[r], cut
 
 
 @njit(cache=True, parallel=True)

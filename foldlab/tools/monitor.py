@@ -248,6 +248,9 @@ class MonitorSummary:
     done_at: float = DONE_AT
     #: an execution boundary was watched for (the report lists the executions)
     boundary: bool = False
+    #: frames whose answer may differ from the exact one, a bounded stream having forgotten too soon
+    #: (:attr:`foldlab.progress.ProgressStream.cut_frames`)
+    stream_cut_frames: int = 0
     series: FrameSeries = field(default_factory=FrameSeries, repr=False)
 
     def add(
@@ -364,6 +367,7 @@ class MonitorSummary:
             "executions": [e.to_dict() for e in self.executions],
             "latency_exact": all(v.exact for v in self.latency_ms.values()),
             "series_every": self.series_every,
+            "stream_cut_frames": self.stream_cut_frames,
         }
 
     def report(self) -> str:
@@ -389,6 +393,11 @@ class MonitorSummary:
             lines.append(
                 f"  corrupt frames: {each or 'none'} (replaced by the camera's previous frame); "
                 f"{self.skipped_frames} frame(s) skipped"
+            )
+        if self.stream_cut_frames:
+            lines.append(
+                f"  {self.stream_cut_frames} frame(s) streamed with a match older than the aligner's "
+                f"stream_window still moving: raise stream_window for exact answers"
             )
         if self.alarm:
             first = f", first at frame {self.first_off_track}" if self.first_off_track is not None else ""
@@ -536,6 +545,7 @@ def _run(
                 echo(_line(t, rate, p, lower, upper, ms) + ("  OFF TRACK" if flag else ""))
             t += 1
     summary.wall_s = time.perf_counter() - start
+    summary.stream_cut_frames = stream.cut_frames
     _finish(summary, cameras, plot_out, rate)
     return summary
 
