@@ -6,9 +6,11 @@
 # expert frames of the guide half's path (0.2 per frame beyond). Over seeds 0, 1, 2 (README "Training", thirteenth
 # round): 14.3 verdicts of 19 against the quickstart's 13.7 in distribution, 15.0 against 15.0 on the shifted look,
 # no seed losing one, the fake fold under 0.1 in every seed. It costs 1.25-1.34x the quickstart's training step
-# (benchmarks/bench_recipes.py), more than the quickstart's 10 minutes allow. Cheaper guides lost verdicts
-# (fourteenth round): on 2 x 2-pooled features (`model.guide_pool: 2`) `speed`, on every other moment of a batch
-# (`model.guide_subsample: 2`) nominal.
+# (benchmarks/bench_recipes.py) and 1.17x its whole `foldlab fit` (14 min 39 s against 12 min 29 s side by side on
+# a slow day; about 9 minutes on the day the quickstart took 7 min 40 s), so the quickstart stays without it.
+# Cheaper versions lost verdicts: on 2 x 2-pooled features (`model.guide_pool: 2`) `speed`, on every other moment
+# of a batch (`model.guide_subsample: 2`) nominal (fourteenth round); on a backbone whose last layer is 1 x 1 or
+# missing the unseen location, and with 1000 steps instead of 1200 nominal or the unseen location (fifteenth).
 model:
   guide_negative_seconds: 2.0
   guide_detached: true
