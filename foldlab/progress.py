@@ -346,7 +346,8 @@ class ProgressStream:
     def cut_frames(self) -> int:
         """Frames, since this stream was made, where a bounded streaming aligner (``guided_dtw``'s
         ``stream_window``) forgot a match that the whole prefix's alignment would still have moved: 0 means
-        every answer was the exact one. Summed over channels; aligners that forget nothing count 0."""
+        every answer was the exact one. Summed over channels (a frame cut in two cameras counts twice);
+        aligners that forget nothing count 0."""
         return self._cut_before + sum(int(getattr(o, "cut_frames", 0)) for o in self._online)
 
     def reset(self) -> None:

@@ -159,7 +159,7 @@ class GuidedDTWOnline(PackedOnlineAligner):
     (:meth:`nbytes`). Older matches are final. The answers are ``align``'s exactly until a backtrack reaches
     a final frame still changing the path; ``cut_frames`` counts the frames where one did (on the
     quickstart's test split with a guided checkpoint: none at a window of 100 frames, 3 of 10,653 at 30,
-    and no reported match differed; README "Streaming").
+    and no reported match differed; README "Training", thirteenth round).
     """
 
     def __init__(self, experts: Sequence[np.ndarray], aligner: GuidedDTW) -> None:
