@@ -181,12 +181,15 @@ class GuidedDTWOnline(PackedOnlineAligner):
         self.cut_frames = 0
         window = aligner.stream_window  # rows held: at most the window and a quarter more (the slack to move)
         self._limit = None if window is None else window + max(16, window // 4)
-        self._grow(64 if self._limit is None else min(64, self._limit))
+        self._grow(self._capped(64))
 
     def reset(self) -> None:
         super().reset()
         self._base = 0
         self.cut_frames = 0
+
+    def _capped(self, capacity: int) -> int:
+        return capacity if self._limit is None else min(capacity, self._limit)
 
     def nbytes(self) -> int:
         """Bytes of the rows and per-frame values this stream holds (bounded by ``stream_window``)."""
@@ -216,7 +219,7 @@ class GuidedDTWOnline(PackedOnlineAligner):
     def _make_room(self) -> None:
         """Room for one more frame's rows: grow, or, with a window, forget the oldest frames beyond it."""
         if self._limit is None or self._capacity < self._limit:
-            self._grow(2 * self._capacity if self._limit is None else min(2 * self._capacity, self._limit))
+            self._grow(self._capped(2 * self._capacity))
             return
         window = self.aligner.stream_window
         drop = self._capacity - window  # keep the last ``window`` frames' rows, moved to the front
