@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from foldlab.data.augment import Augment
+from foldlab.data.augment import Augment, HueRotate
 from foldlab.errors import FoldlabError
 
 
@@ -155,3 +155,23 @@ def test_perspective_warps_a_sequence_alike_and_fills_with_its_mean_colour() -> 
     assert bool(((corners - mean).abs() < 1e-4).all(0).any())
     with pytest.raises(FoldlabError, match="perspective"):
         Augment(32, perspective=1.5)
+
+
+def test_an_augmented_batch_does_not_depend_on_its_memory_layout() -> None:
+    """The same images in another memory layout (a permuted view, as einsum or a channels-last loader makes)
+    get the same augmentation bit for bit, hue rotation and sensor noise included: randn_like would follow a
+    strided input's layout and draw its noise element by element, 10x slower and in another order."""
+    images = torch.rand(8, 3, 16, 16, generator=torch.Generator().manual_seed(0))
+    strided = images.permute(1, 0, 2, 3).contiguous().permute(1, 0, 2, 3)
+    assert not strided.is_contiguous() and torch.equal(strided, images)
+    aug = Augment(16, crop_scale=(1, 1), hue=0.1, gain=0.15, noise=0.05)
+    groups = torch.tensor([0, 0, 0, 0, 1, 1, 1, 1])
+    out = aug.apply_groups(images, groups, seed=7)
+    torch.testing.assert_close(aug.apply_groups(strided, groups, seed=7), out, rtol=0, atol=0)
+    assert out.is_contiguous()
+    assert torch.equal(aug.apply_groups(images, groups, seed=7), out)  # a seed is a batch: the same draw
+    # The hue rotation keeps each pixel's luma and hands on a contiguous tensor.
+    rotated = HueRotate(0.2)(strided)
+    assert rotated.is_contiguous()
+    luma = torch.tensor([0.299, 0.587, 0.114]).view(1, 3, 1, 1)
+    torch.testing.assert_close((rotated * luma).sum(1), (images * luma).sum(1), rtol=0, atol=1e-5)

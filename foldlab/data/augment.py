@@ -70,7 +70,10 @@ class HueRotate(v2.Transform):
         if not isinstance(inpt, torch.Tensor) or not inpt.is_floating_point() or inpt.shape[-3] != 3:
             return inpt
         m = params["matrix"].to(device=inpt.device, dtype=inpt.dtype)
-        out = torch.einsum("ij,...jhw->...ihw", m, inpt.as_subclass(torch.Tensor))
+        x = inpt.as_subclass(torch.Tensor)
+        # A product over (..., 3, H*W): contiguous out, where einsum's permuted result made every later op
+        # (and above all randn_like's noise, 10x) take a slow strided path.
+        out = (m @ x.reshape(*x.shape[:-2], -1)).reshape(x.shape)
         return tv_tensors.wrap(out, like=inpt) if isinstance(inpt, tv_tensors.TVTensor) else out
 
     # torchvision < 0.21 calls these names.
@@ -227,7 +230,8 @@ class Augment:
             images = v2.functional.rgb_to_grayscale(images, num_output_channels=3).contiguous()  # not a view
         if self.noise:
             sigma = float(torch.rand(())) * self.noise
-            images = images + sigma * torch.randn_like(images)
+            # randn, not randn_like: a strided input would make randn_like draw element by element (10x)
+            images = images + sigma * torch.randn(images.shape, dtype=images.dtype, device=images.device)
         return images
 
     def _erase(self, images: torch.Tensor) -> torch.Tensor:
