@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         aligner.stream_window = w
     cut, differ, frames = dict.fromkeys(windows, 0), dict.fromkeys(windows, 0), 0
     for demo in ids:
-        emb = metric._embeddings(root / demo, None)  # (V, T, 2 d)
+        emb = metric.embed(root / demo)  # (V, T, 2 d)
         chans = est.cameras.channels(emb.astype(np.float64))
         for k, experts in enumerate(est.channels):
             n = chans.shape[1]

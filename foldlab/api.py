@@ -7,8 +7,9 @@
 A recording is a demo folder (DATA.md), a list of camera files (one video or frame folder per camera, in
 training-camera order), a :class:`foldlab.data.Demo`, or the frames themselves ((V, T, H, W, 3) uint8 RGB).
 :meth:`Metric.details` adds the confidence band, :meth:`Metric.stream` scores frames one at a time (a live
-camera, a robot), :meth:`Metric.embed` gives the per-frame embeddings and :meth:`Metric.reward` the RL reward
-(:class:`foldlab.tools.reward.ProgressReward`). Everything goes through one :class:`foldlab.session.Session`.
+camera, a robot), :meth:`Metric.embed` gives any recording's per-frame embeddings and :meth:`Metric.reward`
+the RL reward (:class:`foldlab.tools.reward.ProgressReward`). Everything goes through one
+:class:`foldlab.session.Session`.
 """
 
 from __future__ import annotations
@@ -117,14 +118,30 @@ class Metric:
         """The training cameras a recording must have, in order."""
         return list(self.session.cameras)
 
-    def embed(self, frames: np.ndarray) -> np.ndarray:
-        """(V, T, H, W, 3) uint8 RGB frames -> (V, T, d) float32 embeddings."""
-        return self.session.embed(frames)
+    def embed(self, recording: Recording, *, fps: float | None = None) -> np.ndarray:
+        """The (V, T, d) float32 embeddings of ``recording`` (a demo folder, camera files, a Demo or (V, T, H,
+        W, 3) uint8 RGB frames), one row per training camera: what :meth:`details` aligns to the experts.
+        A guided model's rows are ``[main | guide]`` halves."""
+        if isinstance(recording, np.ndarray):
+            return self.session.embed(recording)
+        demo = (
+            recording
+            if isinstance(recording, Demo)
+            else resolve_inputs(
+                [recording] if isinstance(recording, str | Path) else list(recording), fps=fps
+            )
+        )
+        from foldlab.data import read_demo_frames
+
+        cameras = self.session.cameras if set(self.session.cameras) <= set(demo.cameras) else None
+        return self.session.embed(
+            read_demo_frames(demo, size=self.session.embedder.image_size, cameras=cameras)
+        )
 
     def details(self, recording: Recording, *, fps: float | None = None) -> ProgressDetails:
         """Progress with everything behind it: the band (``lower``, ``upper``, ``spread``), each expert's
         progress and fit cost, the candidates the fusion kept."""
-        return self.session.estimator.score_details(self._embeddings(recording, fps))
+        return self.session.estimator.score_details(self.embed(recording, fps=fps))
 
     def progress(self, recording: Recording, *, fps: float | None = None) -> np.ndarray:
         """Progress (T,) of every frame of ``recording`` (a demo folder, camera files, a Demo or frames)."""
@@ -142,23 +159,6 @@ class Metric:
             mode=mode,
             scale=scale,
             camera_names=self.session.cameras,
-        )
-
-    def _embeddings(self, recording: Recording, fps: float | None) -> np.ndarray:
-        if isinstance(recording, np.ndarray):
-            return self.session.embed(recording)
-        demo = (
-            recording
-            if isinstance(recording, Demo)
-            else resolve_inputs(
-                [recording] if isinstance(recording, str | Path) else list(recording), fps=fps
-            )
-        )
-        from foldlab.data import read_demo_frames
-
-        cameras = self.session.cameras if set(self.session.cameras) <= set(demo.cameras) else None
-        return self.session.embed(
-            read_demo_frames(demo, size=self.session.embedder.image_size, cameras=cameras)
         )
 
     def __repr__(self) -> str:

@@ -73,3 +73,22 @@ def test_load_takes_the_quickstart_steps_as_keywords(ckpt: Path, bar_data: Path)
     assert (aligner.max_step, aligner.free_step, aligner.step_penalty) == (6, 2, 0.4)
     progress = metric.progress(bar_data / "t_nominal_0")
     assert progress.shape == (30,) and np.all((0 <= progress) & (progress <= 1))
+
+
+@needs_progress
+def test_embed_takes_every_kind_of_recording_and_is_what_details_aligns(ckpt: Path, bar_data: Path) -> None:
+    import foldlab
+    from foldlab.data import read_frames
+
+    metric = foldlab.load(ckpt, data=bar_data)
+    folder = bar_data / "t_nominal_0"
+    files = [folder / f"{camera}.mp4" for camera in metric.cameras]
+    emb = metric.embed(folder)
+    assert emb.dtype == np.float32 and emb.shape[:2] == (len(metric.cameras), 30)
+    np.testing.assert_array_equal(metric.embed(files), emb)
+    frames = np.stack([read_frames(f) for f in files])
+    np.testing.assert_allclose(metric.embed(frames), emb, atol=1e-5)
+    scored = metric.session.estimator.score_details(emb)
+    np.testing.assert_array_equal(metric.details(folder).progress, scored.progress)
+    with pytest.raises(FileNotFoundError, match="no_such_demo"):
+        metric.embed(bar_data / "no_such_demo")
