@@ -8,8 +8,8 @@
 * **``last.ckpt`` at the end of training.** With ``every_n_train_steps: 100`` and ``save_last: true`` a run
   ending at step 250 kept ``last.ckpt`` at step 200; it is written again at the end.
 
-And :class:`EmbeddingWriter`, which ``foldlab predict`` adds: per-frame embeddings, one array per demo and
-camera.
+And :class:`RunProgressBar`, the training bar of ``foldlab fit``, and :class:`EmbeddingWriter`, which
+``foldlab predict`` adds: per-frame embeddings, one array per demo and camera.
 """
 
 from __future__ import annotations
@@ -20,11 +20,42 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
-from lightning.pytorch.callbacks import BasePredictionWriter, ModelCheckpoint
+from lightning.pytorch.callbacks import BasePredictionWriter, ModelCheckpoint, TQDMProgressBar
 
 from foldlab.atomic import atomic_save_npy
 
-__all__ = ["CheckpointHousekeeping", "EmbeddingWriter"]
+__all__ = ["CheckpointHousekeeping", "EmbeddingWriter", "RunProgressBar"]
+
+
+class RunProgressBar(TQDMProgressBar):
+    """Lightning's bar, but the training bar counts the run's steps up to ``max_steps``, across epochs, so
+    that its rate and time left are the whole run's. Lightning's own restarts every epoch: the quickstart's
+    1200 steps read as 1000 then 200, and the time left it showed was never the run's. A resumed run counts
+    on from its step (the rate from the steps since the resume). Without ``max_steps`` it is Lightning's."""
+
+    def _run_total(self, trainer: L.Trainer) -> int | None:
+        return trainer.max_steps if trainer.max_steps and trainer.max_steps > 0 else None
+
+    def on_train_epoch_start(self, trainer: L.Trainer, *_: Any) -> None:
+        total = self._run_total(trainer)
+        if total is None:
+            return super().on_train_epoch_start(trainer)
+        bar = self.train_progress_bar
+        if bar.total != total:  # the run's first epoch (or its first after a resume)
+            bar.reset(total=total)
+            bar.initial = bar.n = trainer.global_step
+        bar.set_description(f"Training (epoch {trainer.current_epoch})")
+
+    def on_train_batch_end(
+        self, trainer: L.Trainer, pl_module: L.LightningModule, outputs: Any, batch: Any, batch_idx: int
+    ) -> None:
+        total = self._run_total(trainer)
+        if total is None:
+            return super().on_train_batch_end(trainer, pl_module, outputs, batch, batch_idx)
+        bar, step = self.train_progress_bar, trainer.global_step
+        if bar is not None and self._should_update(step, total):
+            bar.n = step
+            bar.set_postfix(self.get_metrics(trainer, pl_module))  # refreshes the bar
 
 
 class EmbeddingWriter(BasePredictionWriter):

@@ -75,6 +75,21 @@ def _cli_class() -> type:
             )
             parser.link_arguments("data.image_size", "model.image_size")
 
+        def instantiate_trainer(self, **kwargs: Any) -> Any:
+            # The run's bar (RunProgressBar) unless the config switches bars off or brings its own.
+            from lightning.pytorch.callbacks import ProgressBar
+
+            from foldlab.callbacks import RunProgressBar
+
+            trainer_cfg = {**self._get(self.config_init, "trainer", default={}), **kwargs}
+            given = trainer_cfg.get("callbacks") or []
+            given = list(given) if isinstance(given, list) else [given]
+            if trainer_cfg.get("enable_progress_bar") is not False and not any(
+                isinstance(c, ProgressBar) for c in given
+            ):
+                kwargs = {**kwargs, "callbacks": [*given, RunProgressBar()]}
+            return super().instantiate_trainer(**kwargs)
+
         def instantiate_classes(self) -> None:
             super().instantiate_classes()
             # The checkpoints remember how the config scores the run (the scoring fields of evaluate_args),
