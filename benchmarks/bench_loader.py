@@ -9,6 +9,11 @@
     .venv/bin/python benchmarks/bench_loader.py    # synth "quick" dataset at data/bench-synth-quick
     .venv/bin/python benchmarks/bench_loader.py --source-size 256    # the same demos filmed at 256 px
     .venv/bin/python benchmarks/bench_loader.py --root DATA --size 64 --batches 40 --steps 30 --json out.json
+    .venv/bin/python benchmarks/bench_loader.py --root data/synth-default --steps 0 --baseline e74fbf9
+        # + that revision's augmentation (foldlab/data/augment.py), timed in the same rounds
+
+Augmentation is the quickstart's (``configs/quickstart.yaml``'s ``data.augment``: colour jitter, hue,
+per-camera gains, sensor noise), one draw per camera sequence as training makes it.
 
 The dataset comes from ``foldlab.data.synth.generate(preset="quick")`` when available, else from a small
 writer here (moving shapes, mp4). The cache is built in a fresh temporary folder (its build time is printed).
@@ -17,9 +22,12 @@ writer here (moving shapes, mp4). The cache is built in a fresh temporary folder
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import platform
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -28,6 +36,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -67,6 +76,27 @@ def dataset(root: Path, source_size: int | None) -> Path:
     return generate(root, preset="quick", seed=0, size=source_size)
 
 
+def quickstart_augment(size: int, module=None) -> Augment:
+    """The quickstart's augmentation (``data.augment`` of configs/quickstart.yaml), from ``module``'s Augment
+    (default: this checkout's)."""
+    options = yaml.safe_load((ROOT / "configs" / "quickstart.yaml").read_text())["data"].get("augment") or {}
+    return (module.Augment if module else Augment)(size, **options)
+
+
+def baseline_augment_module(rev: str, where: Path):
+    """foldlab/data/augment.py as it was at git revision ``rev``, imported from a copy in ``where``."""
+    source = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{rev}:foldlab/data/augment.py"], capture_output=True, text=True,
+        check=True,
+    ).stdout
+    path = where / f"augment_{rev}.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location(f"augment_{rev}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def video_batch(index, spec: BatchSpec, size: int) -> dict[str, torch.Tensor]:
     """The batch of ``spec`` built by seeking and decoding each camera's video (no cache)."""
     cams = index.cameras
@@ -93,20 +123,29 @@ def bench_frames(index, cache: FrameCache, args) -> dict:
     specs = list(sampler)
     B = sampler.batch_size
     plain = TimeContrastiveDataset(index, cache)
-    augmented = TimeContrastiveDataset(index, cache, Augment(args.size))
+    augmented = TimeContrastiveDataset(index, cache, quickstart_augment(args.size))
     plain[specs[0]]  # map the arrays once
     out = {"batch_size": B, "batches": len(specs)}
-    for name, fn in (
-        ("cache", plain.__getitem__),
-        ("cache+augment", augmented.__getitem__),
-        ("video seek+decode", lambda s: video_batch(index, s, args.size)),
-    ):
-        n = len(specs) if name != "video seek+decode" else max(3, len(specs) // 4)
-        t0 = time.perf_counter()
-        for s in specs[:n]:
-            fn(s)
-        dt = time.perf_counter() - t0
-        out[name] = {"frames_per_s": n * B / dt, "ms_per_batch": 1e3 * dt / n}
+    fns = {
+        "cache": plain.__getitem__,
+        "cache+augment": augmented.__getitem__,
+        "video seek+decode": lambda s: video_batch(index, s, args.size),
+    }
+    if args.baseline_module is not None:
+        old = TimeContrastiveDataset(index, cache, quickstart_augment(args.size, args.baseline_module))
+        fns[f"cache+augment at {args.baseline}"] = old.__getitem__
+    # In turns, round after round (a slow spell of a shared machine hits every row alike); the median round.
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(args.rounds):
+        for name, fn in fns.items():
+            n = len(specs) if name != "video seek+decode" else max(3, len(specs) // 4)
+            t0 = time.perf_counter()
+            for s in specs[:n]:
+                fn(s)
+            times[name].append((time.perf_counter() - t0) / n)
+    for name, per_batch in times.items():
+        dt = statistics.median(per_batch)
+        out[name] = {"frames_per_s": B / dt, "ms_per_batch": 1e3 * dt}
     out["speedup_cache_vs_video"] = out["cache"]["frames_per_s"] / out["video seek+decode"]["frames_per_s"]
     return out
 
@@ -130,7 +169,7 @@ def bench_steps(index, cache: FrameCache, args) -> dict | None:
             args.steps,
             seed=seed,
         )
-        ds = TimeContrastiveDataset(index, cache, Augment(args.size) if augment else None)
+        ds = TimeContrastiveDataset(index, cache, quickstart_augment(args.size) if augment else None)
         return make_loader(ds, sampler, num_workers=args.workers)
 
     class Clock(L.Callback):
@@ -223,6 +262,11 @@ def main() -> None:
     p.add_argument(
         "--threads", type=int, default=None, help="torch.set_num_threads (1 steadies a busy machine)"
     )
+    p.add_argument("--rounds", type=int, default=3, help="rounds of (a); each times every row in turn")
+    p.add_argument(
+        "--baseline", default=None, metavar="REV",
+        help="also time the augmentation of this git revision (foldlab/data/augment.py) in (a)",
+    )
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     if args.threads:
@@ -235,6 +279,7 @@ def main() -> None:
     side = read_frames(next(iter(index.demos.values())).cameras[index.cameras[0]], indices=[0]).shape[1]
     print(f"dataset {root}: {len(index)} demos x {len(index.cameras)} cameras, {frames} frames of {side} px")
     with tempfile.TemporaryDirectory() as tmp:
+        args.baseline_module = baseline_augment_module(args.baseline, Path(tmp)) if args.baseline else None
         cache = FrameCache(index, args.size, cache_dir=tmp)
         t0 = time.perf_counter()
         cache.prepare(progress=False)
@@ -249,9 +294,9 @@ def main() -> None:
         result = {"machine": machine, "cache_build_s": build, "frames": bench_frames(index, cache, args)}
         fr = result["frames"]
         print(f"(a) B={fr['batch_size']}:")
-        for k in ("cache", "cache+augment", "video seek+decode"):
+        for k in (k for k in fr if isinstance(fr[k], dict)):
             print(
-                f"    {k:18s} {fr[k]['frames_per_s']:10.0f} frames/s  {fr[k]['ms_per_batch']:8.2f} ms/batch"
+                f"    {k:26s} {fr[k]['frames_per_s']:10.0f} frames/s  {fr[k]['ms_per_batch']:8.2f} ms/batch"
             )
         print(f"    cache vs video: {fr['speedup_cache_vs_video']:.1f}x")
         if args.steps > 0:
