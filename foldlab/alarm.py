@@ -373,19 +373,10 @@ def session_alarm(
         else [d for d in index.split(bank_split) if d.id not in experts and d.id not in calib]
     )
     alarm = OffTrackAlarm(
-        session.estimator, normal=[session_embeddings(session, d) for d in bank], method=method, window=window
+        session.estimator, normal=[session.embed_demo(d) for d in bank], method=method, window=window
     )
-    alarm.calibrate([session_embeddings(session, d) for d in normal], rate)
+    alarm.calibrate([session.embed_demo(d) for d in normal], rate)
     return alarm
-
-
-def session_embeddings(session: Any, demo: Any) -> np.ndarray:
-    """A demo's (V, T, d) embeddings, cameras as the session's estimator has them."""
-    emb = session.embedder.embed_demo(demo)
-    names = list(demo.cameras)
-    if set(session.cameras) <= set(names):
-        emb = emb[[names.index(c) for c in session.cameras]]
-    return emb
 
 
 def alarm_table(report: dict[str, Any]) -> list[str]:

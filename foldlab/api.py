@@ -131,12 +131,7 @@ class Metric:
                 [recording] if isinstance(recording, str | Path) else list(recording), fps=fps
             )
         )
-        from foldlab.data import read_demo_frames
-
-        cameras = self.session.cameras if set(self.session.cameras) <= set(demo.cameras) else None
-        return self.session.embed(
-            read_demo_frames(demo, size=self.session.embedder.image_size, cameras=cameras)
-        )
+        return self.session.embed_demo(demo, cache=False)  # a user's recording: read, never cached
 
     def details(self, recording: Recording, *, fps: float | None = None) -> ProgressDetails:
         """Progress with everything behind it: the band (``lower``, ``upper``, ``spread``), each expert's

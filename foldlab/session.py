@@ -192,16 +192,22 @@ class Session:
         """Progress (T,) of (V, T, H, W, 3) uint8 RGB frames of the session's cameras."""
         return self.score_embeddings(self.embed(frames))
 
-    def score_demo(self, demo: Demo) -> np.ndarray:
-        """Progress (T,) of a :class:`foldlab.data.Demo` (embeddings cached); its cameras are taken by the
-        session's camera names when it has them, else in order."""
+    def embed_demo(self, demo: Demo, *, cache: bool = True) -> np.ndarray:
+        """(V, T, d) embeddings of a :class:`foldlab.data.Demo`'s cameras, taken by the session's camera names
+        when it has them all, else in order. ``cache``: through the checkpoint embedder's embedding cache
+        (:meth:`foldlab.embed.Embedder.embed_demo`); otherwise, as for a bundle, the frames are read and
+        embedded."""
         names = list(demo.cameras)
         chosen = [names.index(c) for c in self.cameras] if set(self.cameras) <= set(names) else None
-        if isinstance(self.embedder, Embedder):
+        if cache and isinstance(self.embedder, Embedder):
             emb = self.embedder.embed_demo(demo)
-            return self.score_embeddings(emb if chosen is None else emb[chosen])
+            return emb if chosen is None else emb[chosen]
         cameras = None if chosen is None else self.cameras
-        return self.score_frames(read_demo_frames(demo, size=self.embedder.image_size, cameras=cameras))
+        return self.embed(read_demo_frames(demo, size=self.embedder.image_size, cameras=cameras))
+
+    def score_demo(self, demo: Demo) -> np.ndarray:
+        """Progress (T,) of a :class:`foldlab.data.Demo` (:meth:`embed_demo`, embeddings cached)."""
+        return self.score_embeddings(self.embed_demo(demo))
 
 
 def select_cameras(

@@ -128,7 +128,7 @@ def test_session_alarm_banks_the_train_demos_and_calibrates_on_val(alarm: OffTra
         experts=[demos["train_0"]],  # an expert listed in the train split is not banked twice
         cameras=["cam0"],
         index=SimpleNamespace(split=lambda name: splits[name]),
-        embedder=SimpleNamespace(embed_demo=lambda d: arrays[d.id]),
+        embed_demo=lambda d: arrays[d.id],  # Session.embed_demo: the demo's embeddings, its cameras by name
     )
     a = session_alarm(session, 0.1)
     assert a is not None and a.rate == 0.1
