@@ -3,12 +3,19 @@ the embeddings or the progress changed on the way ("Training", sixteenth round).
 
     python benchmarks/scoring_variants.py CKPT --data DIR --variant smooth:3 --out OUT     # and smooth:5
     python benchmarks/scoring_variants.py CKPT --data DIR --variant hold:0.05 --out OUT    # and hold:0.01
+    python benchmarks/scoring_variants.py CKPT --data DIR --variant anchor:5 --out OUT     # and centre
 
 Variants:
 - ``smooth:K``: each camera's embeddings averaged over the last K frames (causal, so a stream could do the
   same) and normalised again (each half of a guided model's on its own), the experts' alike.
 - ``hold:RATE``: progress held at its last value while the off-track alarm, calibrated on val for the
   false-alarm RATE, is raised (an evidence gate: no progress claimed from what no normal demo looks like).
+- ``anchor:K``: each camera's embeddings less the mean of its first K frames (causal: a stream knows its
+  start), the experts' alike. Every demo starts from the same state (a shirt flat on the table), so what the
+  start's embedding holds beyond that state is the recording's look (cloth, light, placement), removed from
+  every frame.
+- ``centre``: each camera's embeddings less their mean over the whole demo (not causal: a bound for
+  ``anchor``).
 
 Every other option is the evaluation's default for the checkpoint (pass ``foldlab evaluate`` flags after
 ``--``: ``-- --aligner '{...}'``). Writes ``OUT/metrics.json`` and ``report.md`` as ``foldlab evaluate`` does.
@@ -37,6 +44,11 @@ def smoothed(emb: np.ndarray, k: int, halves: int) -> np.ndarray:
     return np.concatenate([p / np.linalg.norm(p, axis=-1, keepdims=True).clip(1e-12) for p in parts], -1)
 
 
+def anchored(emb: np.ndarray, k: int | None) -> np.ndarray:
+    """(V, T, d) embeddings less the mean of each camera's first ``k`` frames (all of them when ``None``)."""
+    return emb - emb[:, :k].mean(axis=1, keepdims=True)
+
+
 def held(progress: np.ndarray, flags: np.ndarray) -> np.ndarray:
     """Progress held at its last unflagged value (0 before the first) wherever ``flags`` is raised."""
     out, last = np.asarray(progress, np.float64).copy(), 0.0
@@ -61,6 +73,13 @@ def install(variant: str) -> None:
             return smoothed(emb, k, halves).astype(np.float32)
 
         Embedder.embed_demo = embed
+    elif name in ("anchor", "centre"):
+        k = int(value) if name == "anchor" else None
+
+        def embed(self, demo, **kw):
+            return anchored(embed_demo(self, demo, **kw), k).astype(np.float32)
+
+        Embedder.embed_demo = embed
     elif name == "hold":
         rate = float(value)
 
@@ -77,14 +96,14 @@ def install(variant: str) -> None:
 
         harness._score = gated
     else:
-        raise SystemExit(f"--variant: expected smooth:K or hold:RATE; got {variant!r}")
+        raise SystemExit(f"--variant: expected smooth:K, hold:RATE, anchor:K or centre; got {variant!r}")
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("ckpt")
     p.add_argument("--data", required=True, help="dataset (DATA.md layout) whose test split is scored")
-    p.add_argument("--variant", required=True, help="smooth:K or hold:RATE")
+    p.add_argument("--variant", required=True, help="smooth:K, hold:RATE, anchor:K or centre")
     p.add_argument("--out", required=True, help="output folder")
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--") if "--" in argv else len(argv)  # foldlab evaluate's own flags follow a --

@@ -3,10 +3,12 @@
 Progress says *how far* an execution is; process monitoring also needs *whether it is on track*. On track,
 the last few seconds look like a stretch of some normal demo; off track (a fake fold, random motion, an
 empty table, another method, a missed fold) no normal demo went that way. The score reads a frame's
-*history*: the embeddings of frames t, t-3, ..., t-24 (``lags``; zeros for frames before the start, so a
-short history carries less evidence; frame t weighted so that it counts as much as the 8 before it), stacked
-into one vector, and its mean distance to the ``neighbours`` nearest such vectors of the normal demos, the
-*bank* (the experts and, through :func:`session_alarm`, the dataset's train demos):
+*history*: the embeddings of the frames 0, 0.3, ..., 2.4 s back (``history``, in seconds, so that a camera at
+30 fps sees the same 2.4 s as the 10 fps one the score was designed on: frames t, t-3, ..., t-24 at 10 fps,
+t-9, ..., t-72 at 30; zeros for frames before the start, so a short history carries less evidence; frame t
+weighted so that it counts as much as the 8 before it), stacked into one vector, and its mean distance to the
+``neighbours`` nearest such vectors of the normal demos, the *bank* (the experts and, through
+:func:`session_alarm`, the dataset's train demos):
 
     score(t) = mean over the last ``window`` frames of  knn_distance(history(t), bank)  /  reference
 
@@ -18,7 +20,7 @@ bank) for the false-alarm rate the user asks (:meth:`OffTrackAlarm.calibrate`).
 
 Why this score (README "Is the execution on track?", the numbers there): one frame looks normal in most
 off-track cases (a fake fold passes through a fold's poses, an air fold's frames are a fold's frames), a
-history of 2.4 s (10 fps) does not. On 4 checkpoints x (in distribution, shifted) it beat the first alarm's
+history of 2.4 s does not. On 4 checkpoints x (in distribution, shifted) it beat the first alarm's
 score (the distance to the nearest matched expert frame over the experts' leave-one-out scale,
 ``method="matched"``, kept for comparison) on all 8 rows (mean ROC AUC 0.856 vs 0.653). Zeros before the
 start (rather than copies of frame 0, whose look then counted 9 times) gained 0.027 on the mean, the present
@@ -50,7 +52,7 @@ from foldlab.errors import FoldlabError
 
 __all__ = [
     "ALARM_SCENARIOS",
-    "HISTORY_LAGS",
+    "HISTORY_SECONDS",
     "AlarmStream",
     "OffTrackAlarm",
     "alarm_roc",
@@ -59,8 +61,8 @@ __all__ = [
     "session_alarm",
 ]
 
-#: frames back whose embeddings make a frame's history (10 fps: 2.4 s)
-HISTORY_LAGS = (0, 3, 6, 9, 12, 15, 18, 21, 24)
+#: seconds back whose frames' embeddings make a frame's history (10 fps: frames 0, 3, ..., 24 back)
+HISTORY_SECONDS = (0.0, 0.3, 0.6, 0.9, 1.2, 1.5, 1.8, 2.1, 2.4)
 METHODS = ("history", "matched")
 
 
@@ -72,9 +74,14 @@ class OffTrackAlarm:
         estimator: the progress estimator; its experts are normal demos (and define the cameras).
         normal: more normal demos' embeddings (V, T, d) for the bank (e.g. the train split; not the demos
             the alarm is calibrated on).
+        fps: the frame rate of the experts and, unless ``normal_fps`` says otherwise, of the ``normal`` demos;
+            what turns the history's seconds into frames. A demo scored at another rate says its own
+            (:meth:`scores`, :meth:`stream`).
+        normal_fps: one frame rate per ``normal`` demo (None: ``fps`` for all).
         method: ``history`` (the default: a frame's history against the bank) or ``matched`` (the distance
             to the nearest matched expert frame, the first alarm's score; ``normal`` is not used).
-        lags: the frames back that make a history (``history``).
+        history: the seconds back whose frames make a history (``history``), starting with 0; each is
+            rounded to a whole frame at the demo's rate, so every rate gives a history of the same shape.
         neighbours: how many nearest bank histories are averaged (``history``).
         present: the weight of the frame itself in its history (``history``; None: the square root of the
             number of past frames, at least 1, so that the present weighs as much as the past in a squared
@@ -89,8 +96,10 @@ class OffTrackAlarm:
         estimator: Any,
         *,
         normal: Sequence[np.ndarray] = (),
+        fps: float = 10.0,
+        normal_fps: Sequence[float] | None = None,
         method: str = "history",
-        lags: Sequence[int] = HISTORY_LAGS,
+        history: Sequence[float] = HISTORY_SECONDS,
         neighbours: int = 3,
         present: float | None = None,
         window: int = 1,
@@ -101,25 +110,36 @@ class OffTrackAlarm:
             raise FoldlabError(f"alarm window: {window!r}; expected a number of frames >= 1")
         if method not in METHODS:
             raise FoldlabError(f"alarm method: {method!r}; choose one of {', '.join(METHODS)}")
-        lags = tuple(int(k) for k in lags)
-        if not lags or lags[0] != 0 or any(k < 0 for k in lags):
-            raise FoldlabError(f"alarm lags: {lags!r}; expected frames back, starting with 0, e.g. (0, 3, 6)")
+        history = tuple(float(k) for k in history)
+        if not history or history[0] != 0 or any(not k >= 0 for k in history):
+            raise FoldlabError(
+                f"alarm history: {history!r}; expected seconds back, starting with 0, e.g. (0, 0.3, 0.6)"
+            )
+        self.fps = _rate(fps, "alarm fps")
+        normal = list(normal)
+        given = [self.fps] * len(normal) if normal_fps is None else normal_fps
+        rates = [_rate(f, "alarm normal_fps") for f in given]
+        if len(rates) != len(normal):
+            raise FoldlabError(
+                f"alarm normal_fps: {len(rates)} rates for {len(normal)} normal demos; give one each"
+            )
         if int(neighbours) < 1:
             raise FoldlabError(f"alarm neighbours: {neighbours!r}; expected >= 1")
         self.estimator = estimator
         self.method = method
-        self.lags = lags
+        self.history = history
         self.neighbours = int(neighbours)
-        self.present = float(max(1.0, np.sqrt(len(lags) - 1)) if present is None else present)
+        self.present = float(max(1.0, np.sqrt(len(history) - 1)) if present is None else present)
         if not self.present > 0:
             raise FoldlabError(f"alarm present: {present!r}; expected a weight > 0")
         self.window = int(window)
         self.threshold = None if threshold is None else float(threshold)
         self.rate: float | None = None
         bank = [*estimator.experts, *(estimator._check_demo(d) for d in normal)]
+        rates = [self.fps] * len(estimator.experts) + rates
         self._bank_demos = len(bank)
         if method == "history":
-            self._parts = [self._histories(self._features(d)) for d in bank]
+            self._parts = [self._histories(self._features(d), f) for d, f in zip(bank, rates, strict=True)]
             self._bank = np.concatenate(self._parts)
             self._bank_sq = np.einsum("ij,ij->i", self._bank, self._bank)
         #: the bank's leave-one-out raw scores (``history``, two or more bank demos): the reference's source
@@ -132,11 +152,16 @@ class OffTrackAlarm:
         chans = self.estimator.cameras.channels(np.asarray(demo, dtype=np.float64))
         return np.ascontiguousarray(chans.transpose(1, 0, 2).reshape(chans.shape[1], -1))
 
-    def _histories(self, feats: np.ndarray) -> np.ndarray:
-        """(T, len(lags) * D): each frame's features (times ``present``) and those ``lags`` frames back (zeros
-        before frame 0)."""
+    def lags(self, fps: float | None = None) -> tuple[int, ...]:
+        """The frames back that make a history at ``fps`` (None: the alarm's own rate)."""
+        rate = self.fps if fps is None else _rate(fps, "alarm fps")
+        return tuple(int(np.floor(k * rate + 0.5)) for k in self.history)  # halves up, at any rate alike
+
+    def _histories(self, feats: np.ndarray, fps: float | None = None) -> np.ndarray:
+        """(T, len(history) * D): each frame's features (times ``present``) and those of the frames
+        :meth:`lags` back at ``fps`` (zeros before frame 0)."""
         t = np.arange(feats.shape[0])
-        parts = [np.where((t >= k)[:, None], feats[np.maximum(t - k, 0)], 0.0) for k in self.lags]
+        parts = [np.where((t >= k)[:, None], feats[np.maximum(t - k, 0)], 0.0) for k in self.lags(fps)]
         parts[0] = parts[0] * self.present
         return np.concatenate(parts, axis=1)
 
@@ -168,11 +193,11 @@ class OffTrackAlarm:
         details = estimator.score_details(x, mode="causal")
         return self._distances(estimator.cameras.channels(x), details.expert_index, estimator).min(axis=0)
 
-    def _raw(self, demo: np.ndarray) -> np.ndarray:
+    def _raw(self, demo: np.ndarray, fps: float | None = None) -> np.ndarray:
         x = self.estimator._check_demo(demo)
         if self.method == "matched":
             return self._matched(self.estimator, x)
-        return self._knn(self._histories(self._features(x)), self._bank, self._bank_sq)
+        return self._knn(self._histories(self._features(x), fps), self._bank, self._bank_sq)
 
     def _reference(self) -> float:
         from foldlab.progress import ProgressEstimator
@@ -206,9 +231,10 @@ class OffTrackAlarm:
         lo = np.maximum(t - self.window, 0)
         return (c[t] - c[lo]) / (t - lo)
 
-    def scores(self, demo: np.ndarray) -> np.ndarray:
-        """The causal off-track score (T,) of a demo's embeddings (V, T, d); what a stream would say."""
-        return self._smooth(self._raw(demo) / self.reference)
+    def scores(self, demo: np.ndarray, fps: float | None = None) -> np.ndarray:
+        """The causal off-track score (T,) of a demo's embeddings (V, T, d) recorded at ``fps`` (None: the
+        alarm's rate); what a stream would say."""
+        return self._smooth(self._raw(demo, fps) / self.reference)
 
     def off_track(self, scores: np.ndarray) -> np.ndarray:
         """Frames whose score is above the calibrated threshold (bool)."""
@@ -219,26 +245,37 @@ class OffTrackAlarm:
             )
         return np.asarray(scores) > self.threshold
 
-    def calibrate(self, normal: Sequence[np.ndarray], rate: float = 0.05) -> float:
-        """Set the threshold so that a fraction ``rate`` of the frames of ``normal`` demos raise the alarm."""
+    def calibrate(
+        self, normal: Sequence[np.ndarray], rate: float = 0.05, fps: Sequence[float] | None = None
+    ) -> float:
+        """Set the threshold so that a fraction ``rate`` of the frames of ``normal`` demos (at the rates
+        ``fps``, one each; None: the alarm's) raise the alarm."""
         if not 0.0 < float(rate) < 1.0:
             raise FoldlabError(f"false-alarm rate: {rate!r}; expected a fraction between 0 and 1, e.g. 0.05")
         if not normal:
             raise FoldlabError("alarm calibration needs at least one normal demo (the val split is empty)")
-        s = np.concatenate([self.scores(d) for d in normal])
+        rates = [None] * len(normal) if fps is None else list(fps)
+        if len(rates) != len(normal):
+            raise FoldlabError(
+                f"alarm calibration: {len(rates)} rates for {len(normal)} demos; give one each"
+            )
+        s = np.concatenate([self.scores(d, f) for d, f in zip(normal, rates, strict=True)])
         self.threshold = float(np.quantile(s, 1.0 - float(rate)))
         self.rate = float(rate)
         return self.threshold
 
-    def stream(self) -> AlarmStream:
-        """Streaming scores: call ``AlarmStream.update(embedding, details)`` after each progress update."""
-        return AlarmStream(self)
+    def stream(self, fps: float | None = None) -> AlarmStream:
+        """Streaming scores of frames at ``fps`` (None: the alarm's rate): call
+        ``AlarmStream.update(embedding, details)`` after each progress update."""
+        return AlarmStream(self, fps)
 
     def record(self) -> dict[str, Any]:
         out: dict[str, Any] = {"method": self.method, "window": self.window}
         if self.method == "history":
             out.update(
-                lags=list(self.lags),
+                history_seconds=list(self.history),
+                fps=self.fps,
+                lags=list(self.lags()),
                 neighbours=self.neighbours,
                 present=self.present,
                 bank_demos=self._bank_demos,
@@ -247,14 +284,22 @@ class OffTrackAlarm:
         return {**out, "reference": self.reference, "threshold": self.threshold, "rate": self.rate}
 
 
-class AlarmStream:
-    """One frame at a time: give the frame's embeddings (V, d) and the progress stream's ``last`` details
-    (``matched`` reads the matched expert frames from them; ``history`` needs only the embeddings)."""
+def _rate(fps: Any, what: str) -> float:
+    if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)) or not fps > 0:
+        raise FoldlabError(f"{what}: {fps!r}; expected a frame rate in frames per second > 0, e.g. 10")
+    return float(fps)
 
-    def __init__(self, alarm: OffTrackAlarm) -> None:
+
+class AlarmStream:
+    """One frame at a time, at the stream's ``fps``: give the frame's embeddings (V, d) and the progress
+    stream's ``last`` details (``matched`` reads the matched expert frames from them; ``history`` needs only
+    the embeddings)."""
+
+    def __init__(self, alarm: OffTrackAlarm, fps: float | None = None) -> None:
         self.alarm = alarm
+        self.lags = alarm.lags(fps)
         self._recent: deque[float] = deque(maxlen=alarm.window)
-        self._past: deque[np.ndarray] = deque(maxlen=max(alarm.lags) + 1)
+        self._past: deque[np.ndarray] = deque(maxlen=max(self.lags) + 1)
 
     def reset(self) -> None:
         self._recent.clear()
@@ -275,7 +320,7 @@ class AlarmStream:
             f = alarm._features(a[:, None, :])[0]
             self._past.append(f)
             n = len(self._past)
-            slots = [self._past[-1 - k] if k < n else np.zeros_like(f) for k in alarm.lags]
+            slots = [self._past[-1 - k] if k < n else np.zeros_like(f) for k in self.lags]
             slots[0] = slots[0] * alarm.present
             q = np.concatenate(slots)[None]
             raw = float(alarm._knn(q, alarm._bank, alarm._bank_sq)[0])
@@ -373,9 +418,14 @@ def session_alarm(
         else [d for d in index.split(bank_split) if d.id not in experts and d.id not in calib]
     )
     alarm = OffTrackAlarm(
-        session.estimator, normal=[session.embed_demo(d) for d in bank], method=method, window=window
+        session.estimator,
+        normal=[session.embed_demo(d) for d in bank],
+        fps=session.experts[0].fps,
+        normal_fps=[d.fps for d in bank],
+        method=method,
+        window=window,
     )
-    alarm.calibrate([session.embed_demo(d) for d in normal], rate)
+    alarm.calibrate([session.embed_demo(d) for d in normal], rate, fps=[d.fps for d in normal])
     return alarm
 
 

@@ -75,7 +75,7 @@ def test_the_history_sees_what_one_frame_cannot(alarm: OffTrackAlarm, bank: list
     wrong = np.stack([np.cos(3 * s + k) * (1 + k / D) for k in range(D)], axis=1)[None]
     wrong = wrong + rng.normal(0, 0.05, wrong.shape)
     normals = _normal(4, rng, n)
-    one_frame = OffTrackAlarm(alarm.estimator, normal=bank, lags=(0,))
+    one_frame = OffTrackAlarm(alarm.estimator, normal=bank, history=(0,))
 
     def auc(a: OffTrackAlarm) -> float:
         scored = [(_Demo("nominal", d.shape[1]), a.scores(d)) for d in normals]
@@ -120,7 +120,7 @@ def test_session_alarm_banks_the_train_demos_and_calibrates_on_val(alarm: OffTra
     rng = np.random.default_rng(8)
     arrays = {f"train_{k}": d for k, d in enumerate(_normal(5, rng))}
     arrays.update({f"val_{k}": d for k, d in enumerate(_normal(4, rng))})
-    demos = {i: SimpleNamespace(id=i, cameras=["cam0"]) for i in arrays}
+    demos = {i: SimpleNamespace(id=i, cameras=["cam0"], fps=10.0) for i in arrays}
     splits = {"train": [demos[i] for i in demos if i.startswith("train")],
               "val": [demos[i] for i in demos if i.startswith("val")], "empty": []}
     session = SimpleNamespace(
@@ -137,6 +137,24 @@ def test_session_alarm_banks_the_train_demos_and_calibrates_on_val(alarm: OffTra
     assert abs(np.mean(a.off_track(val)) - 0.1) < 0.01
     assert session_alarm(session, 0.1, bank_split=None).record()["bank_demos"] == 3
     assert session_alarm(session, 0.1, split="empty") is None
+    assert a.record()["lags"] == [0, 3, 6, 9, 12, 15, 18, 21, 24]  # 2.4 s at the demos' 10 fps
+    for d in demos.values():  # the same recordings from 30 fps cameras: the same 2.4 s, in 30 fps frames
+        d.fps = 30.0
+    assert session_alarm(session, 0.1).record()["lags"] == [0, 9, 18, 27, 36, 45, 54, 63, 72]
+
+
+def test_the_history_spans_the_same_seconds_at_any_frame_rate(alarm: OffTrackAlarm) -> None:
+    """A camera at 3x the rate (here: each frame three times) is scored at its own rate over the same 2.4 s:
+    at the frames both cameras saw, the scores are the 10 fps scores. Read as 10 fps frames, its history
+    would span 0.8 s, and the scores would differ."""
+    demo = _path(60, np.random.default_rng(11))
+    fast = np.repeat(demo, 3, axis=1)
+    assert alarm.lags(30) == tuple(3 * k for k in alarm.lags())
+    np.testing.assert_allclose(alarm.scores(fast, fps=30)[::3], alarm.scores(demo), rtol=1e-12)
+    assert not np.allclose(alarm.scores(fast)[::3], alarm.scores(demo), rtol=1e-3)
+    stream = alarm.stream(fps=30)  # a stream at 30 fps says what the offline score at 30 fps says
+    streamed = [stream.update(fast[:, t]) for t in range(fast.shape[1])]
+    np.testing.assert_allclose(streamed, alarm.scores(fast, fps=30), rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize("method", ["history", "matched"])
@@ -164,8 +182,14 @@ def test_bad_options_are_clear_errors(alarm: OffTrackAlarm) -> None:
         OffTrackAlarm(est, reference=1.0).off_track(np.zeros(3))
     with pytest.raises(FoldlabError, match="method"):
         OffTrackAlarm(est, method="nearest")
-    with pytest.raises(FoldlabError, match="lags"):
-        OffTrackAlarm(est, lags=(3, 6))
+    with pytest.raises(FoldlabError, match="history"):
+        OffTrackAlarm(est, history=(0.3, 0.6))
+    with pytest.raises(FoldlabError, match="alarm fps"):
+        OffTrackAlarm(est, fps=0)
+    with pytest.raises(FoldlabError, match="alarm fps"):
+        alarm.scores(_path(30, np.random.default_rng(4)), fps=-10)
+    with pytest.raises(FoldlabError, match="2 rates for 1 normal demos"):
+        OffTrackAlarm(est, normal=[_path(30, np.random.default_rng(4))], normal_fps=[10, 10])
     with pytest.raises(FoldlabError, match="neighbours"):
         OffTrackAlarm(est, neighbours=0)
     with pytest.raises(FoldlabError, match="present"):

@@ -201,7 +201,7 @@ def _alarm(session: Session, demos: Sequence[Demo], scored: _Scored, options: Ev
     alarm = session_alarm(session, options.alarm_rate)
     if alarm is None:
         return {"note": "no val demos to calibrate the off-track alarm on"}
-    pairs = [(d, alarm.scores(scored.embeddings[d.id])) for d in demos]
+    pairs = [(d, alarm.scores(scored.embeddings[d.id], d.fps)) for d in demos]
     scored.off_track.update((d.id, alarm.off_track(s)) for d, s in pairs)
     return alarm_roc(alarm, pairs)
 

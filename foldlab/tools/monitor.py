@@ -505,7 +505,7 @@ def _run(
         if first is not None:
             session.stream().update(session.embedder.embed_images(np.stack(_same_size(first))))
     stream = session.stream()
-    alarm_stream = alarm.stream() if alarm is not None else None
+    alarm_stream = alarm.stream(rate) if alarm is not None else None
 
     def boundary(emb: np.ndarray) -> None:
         # Between the frame's embedding and its progress update: a frame that starts an execution is that

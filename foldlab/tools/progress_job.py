@@ -82,7 +82,7 @@ def progress_of(
     frames = read_demo_frames(recording, size=session.embedder.image_size)
     emb = session.embed(frames)
     pred = session.score_embeddings(emb)
-    scores = alarm.scores(emb) if alarm is not None else None
+    scores = alarm.scores(emb, recording.fps) if alarm is not None else None
     flags = alarm.off_track(scores) if alarm is not None else None
     T, fps = recording.num_frames, recording.fps
     csv_path = out / f"{recording.id}_progress.csv"
