@@ -66,10 +66,13 @@ def test_batch_contract(tiny_dataset: Path) -> None:
         assert b[key].shape == (B,) and b[key].dtype == torch.int64
     assert b["time"].dtype == torch.float32
     torch.testing.assert_close(b["time"], b["frame"].float() / 10.0)  # seconds at 10 fps
+    ids = list(index.demos)
+    length = torch.tensor([index.demos[ids[d]].num_frames - 1 for d in b["demo"].tolist()]).float()
+    assert b["position"].dtype == torch.float32  # the frame's place in its demo, 0 first, 1 last
+    torch.testing.assert_close(b["position"], b["frame"].float() / length)
     numbers = {index.demo_number(d) for d in index.splits["train"]}
     assert set(b["demo"].tolist()) <= numbers and len(set(b["demo"].tolist())) == 3
     # Images are the cached frames named by (demo, frame, camera).
-    ids = list(index.demos)
     cache = loader.dataset.cache
     for i in (0, 7, B - 1):
         frame = cache.frames(ids[b["demo"][i]])[b["camera"][i], b["frame"][i]]

@@ -7,7 +7,7 @@ import torch
 
 from foldlab.errors import FoldlabError
 from foldlab.miners.base import Triplets
-from foldlab.models.losses import LossTerms, tcc_cycle_loss, weighted_triplet_margin_loss
+from foldlab.models.losses import LossTerms, cross_demo_loss, tcc_cycle_loss, weighted_triplet_margin_loss
 from foldlab.models.tcn import triplet_margin_loss
 
 
@@ -16,7 +16,8 @@ def _batch(n_demos: int = 3, steps: int = 6, cams: int = 2) -> dict[str, torch.T
     demo = torch.arange(n_demos)[:, None, None].expand(shape).reshape(-1)
     time = torch.arange(steps, dtype=torch.float32)[None, :, None].expand(shape).reshape(-1)
     camera = torch.arange(cams)[None, None, :].expand(shape).reshape(-1)
-    return {"demo": demo, "time": time, "camera": camera}
+    position = time / max(steps - 1, 1)
+    return {"demo": demo, "time": time, "camera": camera, "position": position}
 
 
 def test_tcc_is_low_for_aligned_demos_and_high_for_unrelated_ones() -> None:
@@ -69,6 +70,49 @@ def test_loss_terms_spec() -> None:
         LossTerms.from_spec({"tcc_weight": 1.0})
     with pytest.raises(FoldlabError, match="tcc: unknown option"):
         LossTerms.from_spec({"tcc": {"temp": 1.0}})
+    cross = LossTerms.from_spec({"cross_demo": {"gap": 0.4}}).cross_demo
+    assert cross is not None and cross.gap == 0.4 and cross.weight == 1.0
+    assert LossTerms.from_spec({"cross_demo": True}).cross_demo == type(cross)()
+    for bad, match in (({"gap": 0}, "gap in"), ({"gap": 1.5}, "gap in"), ({"weight": -1}, "weight >= 0"),
+                       ({"margin": 1}, "unknown option"), (0.5, "expected a mapping")):
+        with pytest.raises(FoldlabError, match=match):
+            LossTerms.from_spec({"cross_demo": bad})
+
+
+def test_cross_demo_penalises_an_early_frame_next_to_another_demos_late_one() -> None:
+    """Two demos whose frames lie on their own paths (tight within a moment, every moment apart): nothing to
+    penalise. Move demo 1's last moment next to demo 0's first: the hinge of those pairs, and only theirs."""
+    b = _batch(n_demos=2, steps=6, cams=2)  # positions 0, 0.2, ..., 1; eps 0.5 s: positives = other camera
+    t = b["time"]
+    x = torch.stack([10.0 * t, 1000.0 * b["demo"].float()], 1)  # demos far apart, moments 10 apart
+    args = (b["demo"], b["time"], b["position"], 0.5, 1.0)
+    assert float(cross_demo_loss(x, *args)) == 0.0
+    y = x.clone()
+    late, first = (b["demo"] == 1) & (t == 5), (b["demo"] == 0) & (t == 0)
+    y[late] = x[first] + torch.tensor([0.1, 0.0])  # demo 1's last moment looks almost like demo 0's first
+    y.requires_grad_(True)
+    loss = cross_demo_loss(y, *args)
+    # each violated pair: d(a, p*) = 0 (the two cameras alike), d(a, n) = 0.01, margin 1
+    assert float(loss.detach()) == pytest.approx(0.99)
+    loss.backward()
+    moved = y.grad.abs().sum(1) > 0
+    assert bool((moved == (late | first)).all())  # the two images of each of the two moments, no others
+    # a smaller gap makes more pairs negatives, all satisfied: the same violated pairs, the same mean
+    assert float(cross_demo_loss(y, *args, 0.2).detach()) == pytest.approx(0.99)
+    one = b["demo"] == 0  # one demo: no other demo's frames, no term
+    assert float(cross_demo_loss(y[one], b["demo"][one], t[one], b["position"][one], 0.5, 1.0)) == 0.0
+
+
+def test_cross_demo_needs_the_batch_position() -> None:
+    from foldlab.models.tcn import TCNModule
+
+    m = TCNModule(conv_channels=(8, 8, 8, 8), fc_dim=16, embedding_dim=8, loss_terms={"cross_demo": {}})
+    b = _batch(n_demos=2, steps=4, cams=2)
+    del b["position"]
+    b["images"] = torch.rand(len(b["demo"]), 3, 64, 64)
+    m.log = lambda *a, **k: None
+    with pytest.raises(FoldlabError, match="position"):
+        m._step(b, "train")
 
 
 def test_tcn_module_trains_a_step_with_the_terms() -> None:
@@ -79,7 +123,7 @@ def test_tcn_module_trains_a_step_with_the_terms() -> None:
         fc_dim=16,
         embedding_dim=8,
         eps_seconds=1.0,
-        loss_terms={"tcc": {"weight": 1.0}, "cross_view_weight": 2.0},
+        loss_terms={"tcc": {"weight": 1.0}, "cross_view_weight": 2.0, "cross_demo": {"weight": 1.0}},
     )
     b = _batch(n_demos=2, steps=4, cams=2)
     b["images"] = torch.rand(len(b["demo"]), 3, 64, 64)

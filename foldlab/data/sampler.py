@@ -202,8 +202,8 @@ class TimeContrastiveDataset(Dataset):
     """Builds a training batch (dict of tensors, see architecture.md) from a :class:`BatchSpec`.
 
     ``images`` (B, 3, S, S) float32 in [0, 1], ``demo`` (B,) int64 (``index.demo_number``), ``time`` (B,)
-    float32
-    seconds, ``frame`` (B,) int64, ``camera`` (B,) int64 (position in ``index.cameras``).
+    float32 seconds, ``frame`` (B,) int64, ``position`` (B,) float32 (the frame's place in its demo, 0 first,
+    1 last), ``camera`` (B,) int64 (position in ``index.cameras``).
     With ``augment``, one draw of its parameters per (demo, camera) of the batch.
     """
 
@@ -230,11 +230,14 @@ class TimeContrastiveDataset(Dataset):
         demo = np.array([self.index.demo_number(d) for d in spec.demos], dtype=np.int64)
         fps = np.array([self.index.demos[d].fps for d in spec.demos], dtype=np.float64)
         time = (frames / fps[:, None]).astype(np.float32)
+        length = np.array([max(self.index.demos[d].num_frames - 1, 1) for d in spec.demos], dtype=np.float64)
+        position = (frames / length[:, None]).astype(np.float32)  # 0 at a demo's first frame, 1 at its last
         batch = {
             "images": images,
             "demo": torch.from_numpy(np.broadcast_to(demo[:, None, None], shape).reshape(-1).copy()),
             "time": torch.from_numpy(np.broadcast_to(time[:, :, None], shape).reshape(-1).copy()),
             "frame": torch.from_numpy(np.broadcast_to(frames[:, :, None], shape).reshape(-1).copy()),
+            "position": torch.from_numpy(np.broadcast_to(position[:, :, None], shape).reshape(-1).copy()),
             "camera": torch.from_numpy(
                 np.broadcast_to(np.arange(n_cams, dtype=np.int64), shape).reshape(-1).copy()
             ),

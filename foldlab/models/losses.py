@@ -1,6 +1,6 @@
 """Extra terms of the training loss, each off unless configured (``TCNModule(loss_terms=...)``).
 
-The paper's loss is the time-contrastive triplet loss alone. Two label-free terms aim at an embedding of the
+The paper's loss is the time-contrastive triplet loss alone. Three label-free terms aim at an embedding of the
 task's state that is shared across demos and cameras, rather than of whatever moves with time in one demo:
 
 * ``cross_view_weight`` (paper §4.1, multi-view TCN): triplets whose positive comes from another camera than
@@ -16,6 +16,15 @@ task's state that is shared across demos and cameras, rather than of whatever mo
   embedding here (all frames alike: a uniform cycle-back, a large variance) and collapsed the first screening
   run.
 
+* ``cross_demo``: negatives from *other* demos. For each anchor, frames of the batch's other demos whose place
+  in their demo (``position``: 0 at the first frame, 1 at the last) is at least ``gap`` from the anchor's
+  must be farther than the anchor's hardest positive, by the margin: ``[d(a, p*) - d(a, n) + margin]_+``,
+  averaged over the pairs that violate it. The paper's triplets never compare two demos, so nothing stops an
+  early frame of one demo from lying next to a late frame of another (a shirt of the same colour, arms in
+  the same place), which is what a nearest-neighbour alignment across demos then matches. The only prior is
+  coarse and holds for any demo of the task: frames half a demo apart are not the same stage. No frame of
+  another demo is ever a positive, so the term cannot teach the clock.
+
 ``LossTerms.from_spec({"tcc": {"weight": 0.1, "temperature": 0.1}, "cross_view_weight": 2.0})`` builds them;
 ``None`` or ``{}`` is the paper's loss exactly.
 """
@@ -29,9 +38,17 @@ from typing import Any
 import torch
 
 from foldlab.errors import FoldlabError
-from foldlab.miners.base import Triplets
+from foldlab.miners.base import TIME_TOLERANCE, Triplets
 
-__all__ = ["TCC_VARIANTS", "LossTerms", "TCCLoss", "tcc_cycle_loss", "weighted_triplet_margin_loss"]
+__all__ = [
+    "TCC_VARIANTS",
+    "CrossDemoLoss",
+    "LossTerms",
+    "TCCLoss",
+    "cross_demo_loss",
+    "tcc_cycle_loss",
+    "weighted_triplet_margin_loss",
+]
 
 TCC_VARIANTS = ("classification", "regression")
 
@@ -140,12 +157,66 @@ class TCCLoss:
         )
 
 
+def cross_demo_loss(
+    embeddings: torch.Tensor,
+    demo: torch.Tensor,
+    time: torch.Tensor,
+    position: torch.Tensor,
+    eps: float,
+    margin: float,
+    gap: float = 0.5,
+) -> torch.Tensor:
+    """``[d(a, p*) - d(a, n) + margin]_+`` over anchors ``a`` (with a positive: same demo, ``|dt| <= eps``
+    seconds, another image) and negatives ``n`` of other demos with ``|position_n - position_a| >= gap``;
+    ``p*`` is the anchor's farthest positive; ``d`` the squared Euclidean distance. The mean over the pairs
+    whose hinge is > 0 (0, connected to the graph, when none is), so that the pairs already apart do not
+    dilute the few that are not."""
+    x = embeddings.float()
+    d = (x[:, None] - x[None]).pow(2).sum(-1)
+    same = demo[:, None] == demo[None, :]
+    eye = torch.eye(demo.numel(), dtype=torch.bool, device=demo.device)
+    near = (time[:, None].double() - time[None, :].double()).abs() <= eps + TIME_TOLERANCE
+    pos = same & near & ~eye
+    far = (position[:, None].double() - position[None, :].double()).abs() >= gap
+    neg = ~same & far
+    has = pos.any(1) & neg.any(1)
+    if not bool(has.any()):
+        return x.sum() * 0.0
+    hardest_pos = torch.where(pos, d, torch.zeros_like(d)).max(1).values
+    hinge = torch.relu(hardest_pos[:, None] - d + margin)
+    active = neg & has[:, None] & (hinge > 0)
+    if not bool(active.any()):
+        return x.sum() * 0.0
+    return hinge[active].mean()
+
+
+@dataclass(frozen=True)
+class CrossDemoLoss:
+    """The ``cross_demo`` term: ``weight * cross_demo_loss(...)`` with the model's eps and margin."""
+
+    weight: float = 1.0
+    gap: float = 0.5
+
+    def __call__(
+        self, embeddings: torch.Tensor, batch: Mapping[str, torch.Tensor], eps: float, margin: float
+    ) -> torch.Tensor:
+        if "position" not in batch:
+            raise FoldlabError(
+                "loss_terms.cross_demo needs the batch's 'position' (each frame's place in its demo, 0..1), "
+                "which foldlab's TimeContrastiveDataset gives; a custom data module must add it"
+            )
+        return self.weight * cross_demo_loss(
+            embeddings, batch["demo"], batch["time"], batch["position"], eps, margin, self.gap
+        )
+
+
 @dataclass(frozen=True)
 class LossTerms:
     """The configured extra terms: ``cross_view_weight`` of the triplet mean and an optional TCC term."""
 
     cross_view_weight: float = 1.0
     tcc: TCCLoss | None = None
+    cross_demo: CrossDemoLoss | None = None
 
     @classmethod
     def from_spec(cls, spec: Mapping[str, Any] | None) -> LossTerms:
@@ -155,9 +226,11 @@ class LossTerms:
             raise FoldlabError(
                 f"loss_terms: expected a mapping such as {{tcc: {{weight: 0.1}}}}; got {spec!r}"
             )
-        unknown = sorted(set(spec) - {"cross_view_weight", "tcc"})
+        unknown = sorted(set(spec) - {"cross_view_weight", "tcc", "cross_demo"})
         if unknown:
-            raise FoldlabError(f"loss_terms: unknown term(s) {unknown}; accepted: cross_view_weight, tcc")
+            raise FoldlabError(
+                f"loss_terms: unknown term(s) {unknown}; accepted: cross_view_weight, tcc, cross_demo"
+            )
         cvw = float(spec.get("cross_view_weight", 1.0))
         if not cvw > 0:
             raise FoldlabError(f"loss_terms.cross_view_weight must be > 0 (1 = the paper's mean); got {cvw}")
@@ -180,8 +253,27 @@ class LossTerms:
                 )
         else:
             tcc = None
-        return cls(cross_view_weight=cvw, tcc=tcc)
+        return cls(cross_view_weight=cvw, tcc=tcc, cross_demo=_cross_demo(spec.get("cross_demo")))
 
     @property
     def active(self) -> bool:
-        return self.cross_view_weight != 1.0 or self.tcc is not None
+        return self.cross_view_weight != 1.0 or self.tcc is not None or self.cross_demo is not None
+
+
+def _cross_demo(spec: Any) -> CrossDemoLoss | None:
+    if spec is None or spec is False:
+        return None
+    opts = {} if spec is True else spec
+    if not isinstance(opts, Mapping):
+        raise FoldlabError(
+            f"loss_terms.cross_demo: expected a mapping such as {{weight: 1.0, gap: 0.5}}; got {spec!r}"
+        )
+    bad = sorted(set(opts) - {"weight", "gap"})
+    if bad:
+        raise FoldlabError(f"loss_terms.cross_demo: unknown option(s) {bad}; accepted: weight, gap")
+    term = CrossDemoLoss(**{k: float(v) for k, v in opts.items()})
+    if not (term.weight >= 0 and 0 < term.gap <= 1):
+        raise FoldlabError(
+            f"loss_terms.cross_demo: weight >= 0 and gap in (0, 1] (a share of a demo); got {term}"
+        )
+    return term

@@ -237,7 +237,9 @@ class TCNModule(L.LightningModule):
         loss_terms: extra label-free loss terms (:mod:`foldlab.models.losses`), off by default:
             ``{cross_view_weight: 2.0}`` weighs triplets with a positive from another camera more,
             ``{tcc: {weight: 0.1, temperature: 0.1}}`` adds TCC's cycle-consistency across the batch's demos
-            (logged as ``{train,val}/tcc_loss``; ``/loss`` stays the triplet loss, comparable across configs).
+            (logged as ``{train,val}/tcc_loss``; ``/loss`` stays the triplet loss, comparable across configs),
+            ``{cross_demo: {weight: 1.0, gap: 0.5}}`` negatives from other demos at least ``gap`` of a demo
+            away (``{train,val}/cross_demo_loss``).
 
     The miner's curriculum follows ``global_step / trainer.estimated_stepping_batches``. Validation mines
     at progress 0 (the paper's strict semi-hard triplets), so that ``val/loss`` compares across epochs.
@@ -414,6 +416,10 @@ class TCNModule(L.LightningModule):
             tcc = terms.tcc(embeddings, batch)
             logs[f"{stage}/tcc_loss"] = tcc.detach()
             loss = loss + tcc
+        if terms.cross_demo is not None:
+            cross = terms.cross_demo(embeddings, batch, eps, margin)
+            logs[f"{stage}/cross_demo_loss"] = cross.detach()
+            loss = loss + cross
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
         if guide is not None:  # the guide head: the same loss with negatives only beyond its window
             far = float(self.hparams.guide_negative_seconds)
