@@ -6,7 +6,8 @@
 # expert frames of the guide half's path (0.2 per frame beyond). Over seeds 0, 1, 2 (README "Training", thirteenth
 # round): 14.3 verdicts of 19 against the quickstart's 13.7 in distribution, 15.0 against 15.0 on the shifted look,
 # the fake fold under 0.1 in every seed; with the noise drawn in the sixteenth round's order, 14.0 against 12.7,
-# every run 14 or 15 verdicts where the quickstart's range from 10 to 15 (a floor more than a mean). It costs 1.25-1.34x the quickstart's training step
+# every run 14 or 15 verdicts where the quickstart's range from 10 to 15 (a floor more than a mean); on the shifted
+# look 14.7 (15, 15, 14) against 15.0. It costs 1.25-1.34x the quickstart's training step
 # (benchmarks/bench_recipes.py) and 1.17x its whole `foldlab fit` (14 min 39 s against 12 min 29 s side by side on
 # a slow day; about 9 minutes on the day the quickstart took 7 min 40 s), so the quickstart stays without it.
 # Cheaper versions lost verdicts: on 2 x 2-pooled features (`model.guide_pool: 2`) `speed`, on every other moment
