@@ -20,20 +20,10 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
+from frame_rate_probe import faster  # benchmarks/: the same faster camera as the progress probe
 
 from foldlab.alarm import OffTrackAlarm, alarm_roc
 from foldlab.session import open_session
-
-
-def faster(emb: np.ndarray, f: int) -> np.ndarray:
-    """(V, T, d) embeddings at ``f`` times the rate: ``f - 1`` interpolated frames after each but the last."""
-    if f == 1:
-        return emb
-    t = np.arange((emb.shape[1] - 1) * f + 1) / f
-    lo = np.minimum(np.floor(t).astype(np.int64), emb.shape[1] - 2)
-    w = (t - lo)[None, :, None]
-    return (1 - w) * emb[:, lo] + w * emb[:, lo + 1]
 
 
 def main(argv: list[str] | None = None) -> int:
