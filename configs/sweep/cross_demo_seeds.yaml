@@ -1,6 +1,7 @@
 # Issue 11, seventeenth round: negatives from other demos (`model.loss_terms.cross_demo`), seeds 0, 1, 2 on
 # both looks, against sweep/looks_seeds' plain runs of the same seeds (the main loss, data and draws are the
-# same; the term only adds triplets whose negative is another demo's frame at least half a demo away).
+# same; the term only adds triplets whose negative is another demo's frame at least half a demo away), at
+# weights 0.2 and 1.
 # README "Training", seventeenth round.
 #   foldlab synth data/synth-shifted60 --preset shifted --train 60 --val 10
 #   foldlab sweep --config configs/sweep/cross_demo_seeds.yaml     # run it twice at once for two workers
@@ -8,7 +9,9 @@ base: ../quickstart.yaml
 space:
   recipe:
     map:
-      cross_demo:
+      cross_demo_0.2:
+        model.loss_terms: {cross_demo: {weight: 0.2, gap: 0.5}}
+      cross_demo_1:                                          # run on the training look's seeds 0, 1 only
         model.loss_terms: {cross_demo: {weight: 1.0, gap: 0.5}}
   look:
     map:
