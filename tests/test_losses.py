@@ -73,8 +73,14 @@ def test_loss_terms_spec() -> None:
     cross = LossTerms.from_spec({"cross_demo": {"gap": 0.4}}).cross_demo
     assert cross is not None and cross.gap == 0.4 and cross.weight == 1.0
     assert LossTerms.from_spec({"cross_demo": True}).cross_demo == type(cross)()
+    ramped = LossTerms.from_spec({"cross_demo": {"weight": 0.2, "warmup": 0.5}}).cross_demo
+    assert ramped is not None and [ramped.scale(p) for p in (0.0, 0.25, 0.5, 1.0)] == pytest.approx(
+        [0.0, 0.1, 0.2, 0.2]
+    )  # from 0 to the full weight over the first half of the run, then the full weight
+    assert cross.scale(0.0) == 1.0  # no warm-up: the full weight from step 0
     for bad, match in (({"gap": 0}, "gap in"), ({"gap": 1.5}, "gap in"), ({"weight": -1}, "weight >= 0"),
-                       ({"margin": 1}, "unknown option"), (0.5, "expected a mapping")):
+                       ({"margin": 1}, "unknown option"), (0.5, "expected a mapping"),
+                       ({"warmup": 2}, "warmup in")):
         with pytest.raises(FoldlabError, match=match):
             LossTerms.from_spec({"cross_demo": bad})
 
@@ -150,3 +156,24 @@ def test_tcc_classification_penalises_a_collapsed_embedding_which_regression_rew
     assert reg["collapsed"] < reg["scattered"]  # why it is not the default (a screening run collapsed)
     with pytest.raises(FoldlabError, match="variant"):
         LossTerms.from_spec({"tcc": {"variant": "contrastive"}})
+
+
+def test_cross_demo_warmup_follows_the_run() -> None:
+    """With a warm-up, the term's weight is read from the run's progress (the miner's curriculum's): at the
+    start the loss is the plain one, halfway through a warm-up of the whole run half the term is added."""
+    from foldlab.models.tcn import TCNModule
+
+    m = TCNModule(conv_channels=(8, 8, 8, 8), fc_dim=16, embedding_dim=8, eps_seconds=1.0,
+                  loss_terms={"cross_demo": {"weight": 1.0, "warmup": 1.0}})
+    b = _batch(n_demos=2, steps=4, cams=2)
+    b["images"] = torch.rand(len(b["demo"]), 3, 64, 64, generator=torch.Generator().manual_seed(3))
+    logged: dict[str, float] = {}
+    m.log = lambda key, value, **k: logged.__setitem__(key, float(value))
+    m.eval()  # no dropout or batch statistics between the calls
+    full = float(m._step(b, "val"))  # validation: the full weight
+    term = logged["val/cross_demo_loss"]
+    assert term > 0.01  # an untrained model: other demos' far frames lie within the margin
+    plain = full - term
+    for progress, share in ((0.0, 0.0), (0.5, 0.5)):
+        m._progress = lambda p=progress: p
+        assert float(m._step(b, "train")) == pytest.approx(plain + share * term, rel=1e-5)

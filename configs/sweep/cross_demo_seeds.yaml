@@ -13,6 +13,8 @@ space:
         model.loss_terms: {cross_demo: {weight: 0.2, gap: 0.5}}
       cross_demo_1:                                          # run on the training look's seeds 0, 1 only
         model.loss_terms: {cross_demo: {weight: 1.0, gap: 0.5}}
+      cross_demo_0.2_warm:                                   # run on seed 0 of each look only
+        model.loss_terms: {cross_demo: {weight: 0.2, gap: 0.5, warmup: 0.5}}
   look:
     map:
       default: {data.root: data/synth-default}

@@ -23,7 +23,9 @@ task's state that is shared across demos and cameras, rather than of whatever mo
   early frame of one demo from lying next to a late frame of another (a shirt of the same colour, arms in
   the same place), which is what a nearest-neighbour alignment across demos then matches. The only prior is
   coarse and holds for any demo of the task: frames half a demo apart are not the same stage. No frame of
-  another demo is ever a positive, so the term cannot teach the clock.
+  another demo is ever a positive, so the term cannot teach the clock. ``warmup`` (a share of the run) ramps
+  its weight up from 0, so that a look is learnt before demos are compared (at full weight from step 0 it
+  stalled learning on the shifted look: README "Training", seventeenth round).
 
 ``LossTerms.from_spec({"tcc": {"weight": 0.1, "temperature": 0.1}, "cross_view_weight": 2.0})`` builds them;
 ``None`` or ``{}`` is the paper's loss exactly.
@@ -196,16 +198,26 @@ class CrossDemoLoss:
 
     weight: float = 1.0
     gap: float = 0.5
+    warmup: float = 0.0  # share of the run over which the weight ramps up from 0 (0: full weight from step 0)
+
+    def scale(self, progress: float) -> float:
+        """The weight at ``progress`` (the share of the run done, as the miner's curriculum reads it)."""
+        return self.weight * (1.0 if self.warmup <= 0 else min(1.0, max(0.0, progress) / self.warmup))
 
     def __call__(
-        self, embeddings: torch.Tensor, batch: Mapping[str, torch.Tensor], eps: float, margin: float
+        self,
+        embeddings: torch.Tensor,
+        batch: Mapping[str, torch.Tensor],
+        eps: float,
+        margin: float,
+        progress: float = 1.0,
     ) -> torch.Tensor:
         if "position" not in batch:
             raise FoldlabError(
                 "loss_terms.cross_demo needs the batch's 'position' (each frame's place in its demo, 0..1), "
                 "which foldlab's TimeContrastiveDataset gives; a custom data module must add it"
             )
-        return self.weight * cross_demo_loss(
+        return self.scale(progress) * cross_demo_loss(
             embeddings, batch["demo"], batch["time"], batch["position"], eps, margin, self.gap
         )
 
@@ -268,12 +280,13 @@ def _cross_demo(spec: Any) -> CrossDemoLoss | None:
         raise FoldlabError(
             f"loss_terms.cross_demo: expected a mapping such as {{weight: 1.0, gap: 0.5}}; got {spec!r}"
         )
-    bad = sorted(set(opts) - {"weight", "gap"})
+    bad = sorted(set(opts) - {"weight", "gap", "warmup"})
     if bad:
-        raise FoldlabError(f"loss_terms.cross_demo: unknown option(s) {bad}; accepted: weight, gap")
+        raise FoldlabError(f"loss_terms.cross_demo: unknown option(s) {bad}; accepted: weight, gap, warmup")
     term = CrossDemoLoss(**{k: float(v) for k, v in opts.items()})
-    if not (term.weight >= 0 and 0 < term.gap <= 1):
+    if not (term.weight >= 0 and 0 < term.gap <= 1 and 0 <= term.warmup <= 1):
         raise FoldlabError(
-            f"loss_terms.cross_demo: weight >= 0 and gap in (0, 1] (a share of a demo); got {term}"
+            "loss_terms.cross_demo: weight >= 0, gap in (0, 1] (a share of a demo) and warmup in [0, 1] "
+            f"(a share of the run); got {term}"
         )
     return term

@@ -238,8 +238,9 @@ class TCNModule(L.LightningModule):
             ``{cross_view_weight: 2.0}`` weighs triplets with a positive from another camera more,
             ``{tcc: {weight: 0.1, temperature: 0.1}}`` adds TCC's cycle-consistency across the batch's demos
             (logged as ``{train,val}/tcc_loss``; ``/loss`` stays the triplet loss, comparable across configs),
-            ``{cross_demo: {weight: 1.0, gap: 0.5}}`` negatives from other demos at least ``gap`` of a demo
-            away (``{train,val}/cross_demo_loss``).
+            ``{cross_demo: {weight: 1.0, gap: 0.5, warmup: 0.0}}`` negatives from other demos at least ``gap``
+            of a demo away, the weight ramped up over the first ``warmup`` of the run
+            (``{train,val}/cross_demo_loss``).
 
     The miner's curriculum follows ``global_step / trainer.estimated_stepping_batches``. Validation mines
     at progress 0 (the paper's strict semi-hard triplets), so that ``val/loss`` compares across epochs.
@@ -417,7 +418,8 @@ class TCNModule(L.LightningModule):
             logs[f"{stage}/tcc_loss"] = tcc.detach()
             loss = loss + tcc
         if terms.cross_demo is not None:
-            cross = terms.cross_demo(embeddings, batch, eps, margin)
+            ramp = self._progress() if train and terms.cross_demo.warmup > 0 else 1.0
+            cross = terms.cross_demo(embeddings, batch, eps, margin, ramp)
             logs[f"{stage}/cross_demo_loss"] = cross.detach()
             loss = loss + cross
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
