@@ -117,12 +117,7 @@ class OffTrackAlarm:
             )
         self.fps = _rate(fps, "alarm fps")
         normal = list(normal)
-        given = [self.fps] * len(normal) if normal_fps is None else normal_fps
-        rates = [_rate(f, "alarm normal_fps") for f in given]
-        if len(rates) != len(normal):
-            raise FoldlabError(
-                f"alarm normal_fps: {len(rates)} rates for {len(normal)} normal demos; give one each"
-            )
+        rates = _rates(normal_fps, len(normal), self.fps, "alarm normal_fps")
         if int(neighbours) < 1:
             raise FoldlabError(f"alarm neighbours: {neighbours!r}; expected >= 1")
         self.estimator = estimator
@@ -254,11 +249,7 @@ class OffTrackAlarm:
             raise FoldlabError(f"false-alarm rate: {rate!r}; expected a fraction between 0 and 1, e.g. 0.05")
         if not normal:
             raise FoldlabError("alarm calibration needs at least one normal demo (the val split is empty)")
-        rates = [None] * len(normal) if fps is None else list(fps)
-        if len(rates) != len(normal):
-            raise FoldlabError(
-                f"alarm calibration: {len(rates)} rates for {len(normal)} demos; give one each"
-            )
+        rates = _rates(fps, len(normal), self.fps, "alarm calibration fps")
         s = np.concatenate([self.scores(d, f) for d, f in zip(normal, rates, strict=True)])
         self.threshold = float(np.quantile(s, 1.0 - float(rate)))
         self.rate = float(rate)
@@ -288,6 +279,14 @@ def _rate(fps: Any, what: str) -> float:
     if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)) or not fps > 0:
         raise FoldlabError(f"{what}: {fps!r}; expected a frame rate in frames per second > 0, e.g. 10")
     return float(fps)
+
+
+def _rates(given: Sequence[float] | None, n: int, default: float, what: str) -> list[float]:
+    """One checked rate per demo of ``n``: ``given``'s, or ``default`` for all when None."""
+    rates = [default] * n if given is None else [_rate(f, what) for f in given]
+    if len(rates) != n:
+        raise FoldlabError(f"{what}: {len(rates)} rates for {n} demos; give one each")
+    return rates
 
 
 class AlarmStream:

@@ -188,7 +188,7 @@ def test_bad_options_are_clear_errors(alarm: OffTrackAlarm) -> None:
         OffTrackAlarm(est, fps=0)
     with pytest.raises(FoldlabError, match="alarm fps"):
         alarm.scores(_path(30, np.random.default_rng(4)), fps=-10)
-    with pytest.raises(FoldlabError, match="2 rates for 1 normal demos"):
+    with pytest.raises(FoldlabError, match="normal_fps: 2 rates for 1 demos"):
         OffTrackAlarm(est, normal=[_path(30, np.random.default_rng(4))], normal_fps=[10, 10])
     with pytest.raises(FoldlabError, match="neighbours"):
         OffTrackAlarm(est, neighbours=0)

@@ -40,7 +40,7 @@ from typing import Any
 import torch
 
 from foldlab.errors import FoldlabError
-from foldlab.miners.base import TIME_TOLERANCE, Triplets
+from foldlab.miners.base import Triplets, pair_masks
 
 __all__ = [
     "TCC_VARIANTS",
@@ -175,12 +175,9 @@ def cross_demo_loss(
     dilute the few that are not."""
     x = embeddings.float()
     d = (x[:, None] - x[None]).pow(2).sum(-1)
-    same = demo[:, None] == demo[None, :]
-    eye = torch.eye(demo.numel(), dtype=torch.bool, device=demo.device)
-    near = (time[:, None].double() - time[None, :].double()).abs() <= eps + TIME_TOLERANCE
-    pos = same & near & ~eye
+    pos, _ = pair_masks(demo, time, eps)  # the miners' positives
     far = (position[:, None].double() - position[None, :].double()).abs() >= gap
-    neg = ~same & far
+    neg = (demo[:, None] != demo[None, :]) & far
     has = pos.any(1) & neg.any(1)
     if not bool(has.any()):
         return x.sum() * 0.0
