@@ -177,3 +177,44 @@ def test_cross_demo_warmup_follows_the_run() -> None:
     for progress, share in ((0.0, 0.0), (0.5, 0.5)):
         m._progress = lambda p=progress: p
         assert float(m._step(b, "train")) == pytest.approx(plain + share * term, rel=1e-5)
+
+
+def _guided_grads(loss_terms: dict | None, **extra) -> dict[str, torch.Tensor]:
+    from foldlab.models.tcn import TCNModule
+
+    torch.manual_seed(0)
+    m = TCNModule(conv_channels=(8, 8, 8, 8), fc_dim=16, embedding_dim=8, eps_seconds=1.0,
+                  guide_negative_seconds=2.0, guide_detached=True, loss_terms=loss_terms, **extra)
+    b = _batch(n_demos=2, steps=4, cams=2)
+    b["images"] = torch.rand(len(b["demo"]), 3, 64, 64, generator=torch.Generator().manual_seed(3))
+    m.log = lambda *a, **k: None
+    m.eval()  # no dropout: the two modules' steps differ only by the term
+    m._step(b, "val").backward()
+    return {n: p.grad.clone() for n, p in m.named_parameters() if p.grad is not None}
+
+
+@pytest.mark.parametrize("subsample", [1, 2])
+def test_cross_demo_on_a_detached_guide_trains_the_guide_head_alone(subsample: int) -> None:
+    """``head: guide`` puts the term on the guide's half: with a detached guide, the backbone and the main
+    head get exactly the gradients they get without the term, and the guide head's change."""
+    plain = _guided_grads(None, guide_subsample=subsample)
+    on_guide = _guided_grads({"cross_demo": {"weight": 1.0, "head": "guide"}}, guide_subsample=subsample)
+    assert plain.keys() == on_guide.keys()
+    guide = [n for n in plain if n.startswith("model.guide.")]
+    rest = [n for n in plain if not n.startswith("model.guide.")]
+    assert guide and rest
+    for n in rest:
+        assert torch.equal(plain[n], on_guide[n]), n
+    assert any(not torch.allclose(plain[n], on_guide[n]) for n in guide)
+    on_main = _guided_grads({"cross_demo": {"weight": 1.0}}, guide_subsample=subsample)  # the default head
+    assert any(not torch.equal(plain[n], on_main[n]) for n in rest)
+
+
+def test_cross_demo_on_the_guide_needs_a_guide_head() -> None:
+    from foldlab.models.tcn import TCNModule
+
+    with pytest.raises(FoldlabError, match="guide_negative_seconds"):
+        TCNModule(conv_channels=(8, 8, 8, 8), fc_dim=16, embedding_dim=8,
+                  loss_terms={"cross_demo": {"head": "guide"}})
+    with pytest.raises(FoldlabError, match="main, guide"):
+        LossTerms.from_spec({"cross_demo": {"head": "both"}})

@@ -43,6 +43,7 @@ from foldlab.errors import FoldlabError
 from foldlab.miners.base import Triplets, pair_masks
 
 __all__ = [
+    "CROSS_DEMO_HEADS",
     "TCC_VARIANTS",
     "CrossDemoLoss",
     "LossTerms",
@@ -53,6 +54,7 @@ __all__ = [
 ]
 
 TCC_VARIANTS = ("classification", "regression")
+CROSS_DEMO_HEADS = ("main", "guide")  # which embedding the cross_demo term trains
 
 
 def weighted_triplet_margin_loss(
@@ -196,6 +198,7 @@ class CrossDemoLoss:
     weight: float = 1.0
     gap: float = 0.5
     warmup: float = 0.0  # share of the run over which the weight ramps up from 0 (0: full weight from step 0)
+    head: str = "main"  # which embedding it trains: "main", or "guide" (the guide head's half; needs one)
 
     def scale(self, progress: float) -> float:
         """The weight at ``progress`` (the share of the run done, as the miner's curriculum reads it)."""
@@ -277,10 +280,18 @@ def _cross_demo(spec: Any) -> CrossDemoLoss | None:
         raise FoldlabError(
             f"loss_terms.cross_demo: expected a mapping such as {{weight: 1.0, gap: 0.5}}; got {spec!r}"
         )
-    bad = sorted(set(opts) - {"weight", "gap", "warmup"})
+    bad = sorted(set(opts) - {"weight", "gap", "warmup", "head"})
     if bad:
-        raise FoldlabError(f"loss_terms.cross_demo: unknown option(s) {bad}; accepted: weight, gap, warmup")
-    term = CrossDemoLoss(**{k: float(v) for k, v in opts.items()})
+        raise FoldlabError(
+            f"loss_terms.cross_demo: unknown option(s) {bad}; accepted: weight, gap, warmup, head"
+        )
+    head = opts.get("head", "main")
+    if head not in CROSS_DEMO_HEADS:
+        raise FoldlabError(
+            f"loss_terms.cross_demo.head: {head!r}; expected one of {', '.join(CROSS_DEMO_HEADS)} "
+            "(guide: the guide head's half, for a model with model.guide_negative_seconds)"
+        )
+    term = CrossDemoLoss(**{k: float(v) for k, v in opts.items() if k != "head"}, head=head)
     if not (term.weight >= 0 and 0 < term.gap <= 1 and 0 <= term.warmup <= 1):
         raise FoldlabError(
             "loss_terms.cross_demo: weight >= 0, gap in (0, 1] (a share of a demo) and warmup in [0, 1] "

@@ -240,7 +240,8 @@ class TCNModule(L.LightningModule):
             (logged as ``{train,val}/tcc_loss``; ``/loss`` stays the triplet loss, comparable across configs),
             ``{cross_demo: {weight: 1.0, gap: 0.5, warmup: 0.0}}`` negatives from other demos at least ``gap``
             of a demo away, the weight ramped up over the first ``warmup`` of the run
-            (``{train,val}/cross_demo_loss``).
+            (``{train,val}/cross_demo_loss``); ``head: guide`` trains the guide head's half with it instead
+            of the main one (with ``guide_detached`` it then leaves the backbone and main head as they are).
 
     The miner's curriculum follows ``global_step / trainer.estimated_stepping_batches``. Validation mines
     at progress 0 (the paper's strict semi-hard triplets), so that ``val/loss`` compares across epochs.
@@ -330,6 +331,12 @@ class TCNModule(L.LightningModule):
         self.model = TCN(net, head, channels_last=channels_last, guide=guide, guide_detached=guide_detached,
                          guide_pool=guide_pool)
         self.loss_terms = LossTerms.from_spec(loss_terms)
+        cross = self.loss_terms.cross_demo
+        if cross is not None and cross.head == "guide" and guide is None:
+            raise FoldlabError(
+                "TCNModule: loss_terms.cross_demo.head is 'guide', but this model has no guide head; set "
+                "model.guide_negative_seconds (e.g. 2.0) or use head: main"
+            )
         built = MINERS.build(miner)
         if not isinstance(built, Miner) and not callable(getattr(built, "mine", None)):
             raise TypeError(f"TCNModule: miner {miner!r} built {type(built).__name__}, which has no mine()")
@@ -419,7 +426,12 @@ class TCNModule(L.LightningModule):
             loss = loss + tcc
         if terms.cross_demo is not None:
             ramp = self._progress() if train and terms.cross_demo.warmup > 0 else 1.0
-            cross = terms.cross_demo(embeddings, batch, eps, margin, ramp)
+            on, of = embeddings, batch
+            if terms.cross_demo.head == "guide":  # the guide's half, of the images it was computed for
+                on = guide
+                if guided is not None:
+                    of = {k: batch[k][guided] for k in ("demo", "time", "position") if k in batch}
+            cross = terms.cross_demo(on, of, eps, margin, ramp)
             logs[f"{stage}/cross_demo_loss"] = cross.detach()
             loss = loss + cross
         logs.update({f"{stage}/{k}": v.float() for k, v in triplets.metrics.items()})
