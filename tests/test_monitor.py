@@ -135,7 +135,7 @@ def test_a_boundary_splits_two_executions_and_the_second_restarts_near_zero(
     lines: list[str] = []
     log = tmp_path / "monitor.csv"
     summary = monitor(session, two_executions, echo=lines.append, csv_out=log,
-                      executions=ExecutionBoundary(dwell=3))
+                      executions=ExecutionBoundary(dwell=0.3))
     assert summary.frames == 2 * EXECUTION
     first, second = summary.executions
     # The second execution starts once 3 frames in a row look like the start again (frames 30, 31, 32).
@@ -158,12 +158,35 @@ def test_a_boundary_splits_two_executions_and_the_second_restarts_near_zero(
 
 
 @needs_progress
+def test_the_start_dwell_is_seconds_at_the_sources_frame_rate(
+    session, two_executions: list[Path], tmp_path: Path
+) -> None:
+    """The same frames stamped 30 fps instead of 10: a 0.1 s dwell is 3 start-like frames in a row, not 1, so
+    the second execution starts 2 frames later (the frames are the same, so is what looks like a start)."""
+    p = _curve("linear", EXECUTION)
+    fast = [tmp_path / f"cam{v}.mp4" for v in range(2)]
+    for v, path in enumerate(fast):  # as the two_executions fixture, stamped 30 fps
+        write_video(path, [bar_frame(p[t], v, t, False) for t in range(EXECUTION)] * 2, fps=30.0)
+    assert [ExecutionBoundary(dwell=0.3).dwell_frames(r) for r in (10.0, 30.0, 1.0)] == [3, 9, 1]
+    boundary = ExecutionBoundary(dwell=0.1)
+    at_10 = monitor(session, two_executions, executions=boundary)
+    lines: list[str] = []
+    at_30 = monitor(session, fast, executions=boundary, echo=lines.append)
+    assert len(at_10.executions) == len(at_30.executions) == 2
+    assert at_30.executions[1].start_frame == at_10.executions[1].start_frame + 2
+    assert "when 3 frames in a row (0.1 s at 30 fps)" in lines[0]
+    assert at_30.to_dict()["execution_boundary"] == lines[0] and lines[0] in at_30.report()
+    with pytest.raises(FoldlabError, match="frame rate 0; expected frames per second > 0"):
+        boundary.dwell_frames(0)
+
+
+@needs_progress
 def test_a_new_execution_starts_the_alarm_history_again(session, two_executions: list[Path]) -> None:
     from foldlab.alarm import session_alarm
     from foldlab.tools.sources import open_source
 
     alarm = session_alarm(session, 0.1)
-    summary = monitor(session, two_executions, alarm=alarm, executions=ExecutionBoundary(dwell=3))
+    summary = monitor(session, two_executions, alarm=alarm, executions=ExecutionBoundary(dwell=0.3))
     start = summary.executions[1].start_frame
     # The same frames' embeddings fed to a fresh alarm stream from the second execution's first frame on.
     sources = [open_source(p) for p in two_executions]
@@ -200,7 +223,7 @@ def test_a_boundary_needs_the_first_execution_done_before_it_resets(session, tmp
     paths = [tmp_path / f"cam{v}.mp4" for v in range(2)]
     for v, path in enumerate(paths):
         write_video(path, [bar_frame(p[t], v, t, False) for t in [*range(18), *range(EXECUTION)]])
-    summary = monitor(session, paths, executions=ExecutionBoundary(dwell=3))
+    summary = monitor(session, paths, executions=ExecutionBoundary(dwell=0.3))
     assert max(summary.progress[:18]) < 0.9 and summary.frames == 18 + EXECUTION
     assert len(summary.executions) == 1
 
@@ -214,9 +237,9 @@ def test_the_calibration_refuses_an_embedding_that_cannot_tell_start_from_end(se
     expert = np.stack([np.sin(t), 0.0 * t], axis=1)[None]
     estimator = ProgressEstimator([expert, expert * 1.01])
     with pytest.raises(FoldlabError, match="not set the experts' start apart from their end.*threshold"):
-        ExecutionBoundary().watch(estimator)
-    assert ExecutionBoundary(threshold=0.1).watch(estimator).threshold == 0.1
-    watch = ExecutionBoundary().watch(session.estimator)  # the ruler's: start and end far apart
+        ExecutionBoundary().watch(estimator, 10.0)
+    assert ExecutionBoundary(threshold=0.1).watch(estimator, 10.0).threshold == 0.1
+    watch = ExecutionBoundary().watch(session.estimator, 10.0)  # the ruler's: start and end far apart
     assert np.quantile(watch.openings, 0.95) < watch.threshold < np.quantile(watch.endings, 0.05)
 
 
@@ -225,7 +248,8 @@ def test_the_calibration_refuses_an_embedding_that_cannot_tell_start_from_end(se
     [
         ({"done_at": 1.5}, r"done_at \(--done-at\): 1.5 is out of range; expected a progress in \(0, 1\]"),
         ({"done_at": 0}, r"done_at \(--done-at\): 0 is out of range"),
-        ({"dwell": 0}, r"dwell \(--start-dwell\): 0; expected a whole number of frames >= 1"),
+        ({"dwell": 0}, r"dwell \(--start-dwell\): 0; expected seconds > 0, e.g. 0.5"),
+        ({"dwell": True}, r"dwell \(--start-dwell\): True; expected seconds > 0"),
         ({"threshold": -1.0}, r"threshold \(--start-threshold\): -1.0; expected an embedding distance > 0"),
         ({"opening": 0.9}, r"opening: 0.9 is out of range"),
     ],
@@ -251,7 +275,7 @@ def test_cli_help_states_the_boundary_and_its_defaults(capsys) -> None:
     text = " ".join(parser.format_help().split())
     defaults = ExecutionBoundary()
     assert "--executions" in text and "Off by default" in text
-    assert f"(default: {defaults.done_at})" in text and f"(default: {defaults.dwell})" in text
+    assert f"(default: {defaults.done_at})" in text and f"(default: {defaults.dwell};" in text
     assert "every frame, however long the run" in text
 
 
@@ -260,7 +284,7 @@ def test_cli_bad_boundary_options_fail_before_the_model_loads(tmp_path: Path, ca
     assert _cli([*base, "--executions", "--done-at", "2"]) == 2
     assert "--done-at): 2.0 is out of range; expected a progress in (0, 1]" in capsys.readouterr().err
     assert _cli([*base, "--executions", "--start-dwell", "0"]) == 2
-    assert "--start-dwell): 0; expected a whole number of frames >= 1" in capsys.readouterr().err
+    assert "--start-dwell): 0.0; expected seconds > 0" in capsys.readouterr().err
     assert _cli([*base, "--done-at", "0.8"]) == 2
     assert "--done-at applies to the execution boundary: add --executions" in capsys.readouterr().err
 
@@ -277,10 +301,11 @@ def test_cli_executions_flag_reports_executions_in_json_and_csv(
     ckpt = train_tiny_checkpoint(bar_data, tmp_path / "tiny-ckpt")
     out = tmp_path / "out"
     argv = ["--ckpt", str(ckpt), "--source", *map(str, two_executions), "--quiet", "--out", str(out),
-            "--executions", "--start-dwell", "3", "--start-threshold", "1e9", "--done-at", "0.05"]
+            "--executions", "--start-dwell", "0.3", "--start-threshold", "1e9", "--done-at", "0.05"]
     assert _cli(argv) == 0
     printed = capsys.readouterr().out
-    assert "execution boundary: a new execution after progress >= 0.05 when 3 frames" in printed
+    rule = "a new execution after progress >= 0.05 when 3 frames in a row (0.3 s at 10 fps)"
+    assert rule in printed
     info = json.loads((out / "monitor.json").read_text())
     rows = list(csv.DictReader((out / "monitor.csv").open()))
     assert len(rows) == info["frames"] == 2 * EXECUTION

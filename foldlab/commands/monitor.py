@@ -83,8 +83,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--executions",
         action="store_true",
         help="start the progress (and the alarm's history) again when a new execution starts: once progress "
-        "reached --done-at, --start-dwell frames in a row that look like the experts' start (their embedding "
-        "within a distance of the experts' first frames, calibrated from the experts) begin the next one. "
+        "reached --done-at, frames that look like the experts' start for --start-dwell seconds in a row "
+        "(their embedding within a distance of the experts' first frames, calibrated from the experts) begin "
+        "the next one. "
         "Off by default: a stream of one execution needs none, and an unfold back to the start after a "
         "fold would be cut in two. The summary lists the executions (start and end frame, final and peak "
         "progress, completed); the CSV gains a 'start_distance' column",
@@ -97,9 +98,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     boundary.add_argument(
         "--start-dwell",
-        type=int,
-        metavar="N",
-        help="frames in a row that must look like the start, >= 1 (default: 5)",
+        type=float,
+        metavar="S",
+        help="seconds in a row that the frames must look like the start, > 0 (default: 0.5; counted in "
+        "frames at the source's rate, so 5 frames at 10 fps and 15 at 30 fps)",
     )
     boundary.add_argument(
         "--start-threshold",
@@ -159,8 +161,6 @@ def run(args: argparse.Namespace) -> int:
             + (f"; off-track alarm at a {alarm.rate:.0%} false-alarm rate" if alarm is not None else "")
             + ("; one execution after another (--executions)" if boundary is not None else "")
         )
-        if boundary is not None and args.quiet:  # the monitor echoes it otherwise
-            print(boundary.watch(session.estimator).describe())
         summary = monitor(
             session,
             args.source,

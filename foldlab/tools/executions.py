@@ -9,8 +9,10 @@ carrying the finished execution. The rule here is label-free and causal, so it r
 1. an execution is **done** once its progress has reached ``done_at`` (default 0.9);
 2. after that, a frame **looks like a start** when its embedding lies within ``threshold`` of the experts'
    openings (the mean embedding of each expert's first ``opening`` share of frames, the nearest one);
-3. ``dwell`` such frames in a row (default 5) start a **new execution** at the last of them: the monitor
-   resets its progress stream (``ProgressStream.reset``) and the alarm's history (``AlarmStream.reset``).
+3. such frames in a row for ``dwell`` seconds (default 0.5: 5 frames at 10 fps, 15 at 30 fps) start a **new
+   execution** at the last of them: the monitor resets its progress stream (``ProgressStream.reset``) and the
+   alarm's history (``AlarmStream.reset``). The dwell is a time, not a frame count, so that a faster camera
+   needs the scene to look like a start for as long, not 3x shorter.
 
 The threshold comes from the experts themselves (``calibrate``): each expert's opening frames against the
 other experts' openings (how far a new start lies from the known ones) and each expert's ending frames
@@ -69,14 +71,15 @@ class ExecutionBoundary:
 
     Args:
         done_at: the progress from which an execution is done, in (0, 1].
-        dwell: consecutive start-like frames that start the next execution, >= 1.
+        dwell: seconds of consecutive start-like frames that start the next execution, > 0 (at least one
+            frame at any rate: :meth:`dwell_frames`).
         threshold: the largest embedding distance to the experts' openings that still looks like a start;
             ``None`` (default): calibrated from the experts.
         opening: the share of each expert's frames taken as its opening (and as its ending), in (0, 0.5].
     """
 
     done_at: float = DONE_AT
-    dwell: int = 5
+    dwell: float = 0.5
     threshold: float | None = None
     opening: float = 0.1
 
@@ -86,12 +89,12 @@ class ExecutionBoundary:
                 f"done_at (--done-at): {self.done_at!r} is out of range; expected a progress in (0, 1], "
                 "e.g. 0.9"
             )
-        if isinstance(self.dwell, bool) or not isinstance(self.dwell, int) or self.dwell < 1:
+        if not (_number(self.dwell) and math.isfinite(self.dwell) and self.dwell > 0):
             raise FoldlabError(
-                f"dwell (--start-dwell): {self.dwell!r}; expected a whole number of frames >= 1, e.g. 5"
+                f"dwell (--start-dwell): {self.dwell!r}; expected seconds > 0, e.g. 0.5 (5 frames at 10 fps)"
             )
         if self.threshold is not None and not (
-            isinstance(self.threshold, int | float) and math.isfinite(self.threshold) and self.threshold > 0
+            _number(self.threshold) and math.isfinite(self.threshold) and self.threshold > 0
         ):
             raise FoldlabError(
                 f"threshold (--start-threshold): {self.threshold!r}; expected an embedding distance > 0, "
@@ -103,9 +106,19 @@ class ExecutionBoundary:
                 "(0, 0.5]"
             )
 
-    def watch(self, estimator: Any) -> ExecutionWatch:
-        """The per-stream state over ``estimator``'s experts (a :class:`foldlab.progress.ProgressEstimator`),
-        with the threshold calibrated when none was given."""
+    def dwell_frames(self, fps: float) -> int:
+        """The start-like frames in a row that make the dwell at ``fps`` (halves round up; at least 1)."""
+        if not (_number(fps) and math.isfinite(fps) and fps > 0):
+            raise FoldlabError(
+                f"execution boundary: frame rate {fps!r}; expected frames per second > 0 (the dwell is "
+                "in seconds), e.g. 10"
+            )
+        return max(1, int(math.floor(self.dwell * fps + 0.5)))
+
+    def watch(self, estimator: Any, fps: float) -> ExecutionWatch:
+        """The per-stream state over ``estimator``'s experts (a :class:`foldlab.progress.ProgressEstimator`)
+        for a stream of ``fps`` frames a second, with the threshold calibrated when none was given."""
+        frames = self.dwell_frames(fps)
         flat = [_flat(estimator, e) for e in estimator.experts]
         n_open = [max(1, math.ceil(self.opening * len(f))) for f in flat]
         centroids = np.stack([f[:n].mean(axis=0) for f, n in zip(flat, n_open, strict=True)])
@@ -122,7 +135,7 @@ class ExecutionBoundary:
                     "--executions off, or give --start-threshold"
                 )
             threshold = math.sqrt(hi * lo) if hi > 0 else 0.5 * lo
-        return ExecutionWatch(self, centroids, threshold, estimator, openings, endings)
+        return ExecutionWatch(self, centroids, threshold, estimator, openings, endings, float(fps), frames)
 
 
 class ExecutionWatch:
@@ -137,8 +150,13 @@ class ExecutionWatch:
         estimator: Any,
         openings: np.ndarray,
         endings: np.ndarray,
+        fps: float,
+        dwell_frames: int,
     ) -> None:
         self.boundary = boundary
+        self.fps = fps
+        #: the dwell at the stream's rate: start-like frames in a row that start an execution
+        self.dwell_frames = dwell_frames
         self.centroids = centroids
         self.threshold = threshold
         self._estimator = estimator
@@ -157,7 +175,7 @@ class ExecutionWatch:
         if not self.done:
             return False
         self.run = self.run + 1 if self.distance <= self.threshold else 0
-        if self.run < self.boundary.dwell:
+        if self.run < self.dwell_frames:
             return False
         self.done, self.run = False, 0
         return True
@@ -178,8 +196,9 @@ class ExecutionWatch:
             )
         )
         return (
-            f"execution boundary: a new execution after progress >= {b.done_at:g} when {b.dwell} frames in "
-            f"a row lie within {self.threshold:.3g} of the experts' start ({how})"
+            f"execution boundary: a new execution after progress >= {b.done_at:g} when {self.dwell_frames} "
+            f"frames in a row ({b.dwell:g} s at {self.fps:g} fps) lie within {self.threshold:.3g} of the "
+            f"experts' start ({how})"
         )
 
 
@@ -205,3 +224,7 @@ def _flat(estimator: Any, x: np.ndarray) -> np.ndarray:
     """(V, T, d) embeddings -> (T, K*d') in the channels the estimator aligns (its camera fusion)."""
     chans = np.asarray(estimator.cameras.channels(np.asarray(x, dtype=np.float64)))
     return np.ascontiguousarray(chans.transpose(1, 0, 2).reshape(chans.shape[1], -1))
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)

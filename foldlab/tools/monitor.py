@@ -248,6 +248,8 @@ class MonitorSummary:
     done_at: float = DONE_AT
     #: an execution boundary was watched for (the report lists the executions)
     boundary: bool = False
+    #: the boundary's rule as applied to this stream (its dwell in frames, the threshold), when watched
+    boundary_rule: str | None = None
     #: frames whose answer may differ from the exact one, a bounded stream having forgotten too soon
     #: (:attr:`foldlab.progress.ProgressStream.cut_frames`)
     stream_cut_frames: int = 0
@@ -365,6 +367,7 @@ class MonitorSummary:
             "stopped": self.stopped,
             "off_track_frames": self.off_track_frames if self.alarm else None,
             "executions": [e.to_dict() for e in self.executions],
+            "execution_boundary": self.boundary_rule,
             "latency_exact": all(v.exact for v in self.latency_ms.values()),
             "series_every": self.series_every,
             "stream_cut_frames": self.stream_cut_frames,
@@ -404,6 +407,8 @@ class MonitorSummary:
             lines.append(f"  off-track alarm: {self.off_track_frames} of {self.frames} frames flagged{first}")
         if self.boundary:
             done = sum(e.completed for e in self.executions)
+            if self.boundary_rule:
+                lines.append(f"  {self.boundary_rule}")
             lines.append(
                 f"  {len(self.executions)} execution(s), {done} completed (progress >= {self.done_at:g}):"
             )
@@ -452,10 +457,10 @@ def monitor(
 
     ``executions`` (an :class:`foldlab.tools.executions.ExecutionBoundary`; off by default) splits a stream
     of one execution after another: once an execution's progress reached ``done_at``, frames that look like
-    the experts' start for ``dwell`` frames in a row begin the next one, and the progress stream and the
-    alarm's history start again. The summary's ``executions`` list them (one without a boundary), the CSV's
-    ``execution`` column numbers every frame's, and with a boundary a ``start_distance`` column shows what
-    the rule saw.
+    the experts' start for ``dwell`` seconds in a row (at the source's rate) begin the next one, and the
+    progress stream and the alarm's history start again. The summary's ``executions`` list them (one without
+    a boundary), the CSV's ``execution`` column numbers every frame's, and with a boundary a
+    ``start_distance`` column shows what the rule saw.
 
     The summary's memory is bounded (:class:`MonitorSummary`); the CSV keeps every frame.
     """
@@ -495,9 +500,18 @@ def _run(
         fps_source=rate, target_fps=target_fps, latency_ms={k: LatencyStats() for k in STAGES},
         done_at=executions.done_at if executions is not None else DONE_AT, boundary=executions is not None,
     )
-    watch = executions.watch(session.estimator) if executions is not None else None
-    if watch is not None and echo is not None:
-        echo(watch.describe())
+    watch = None
+    if executions is not None:  # the dwell is in seconds: the source's rate, else the experts' (as the alarm)
+        watch_rate = rate or next((e.fps for e in session.experts), None)
+        if watch_rate is None:
+            raise FoldlabError(
+                "--executions: the start dwell is in seconds, and neither the source nor the model's "
+                "experts state a frame rate: pass --fps"
+            )
+        watch = executions.watch(session.estimator, watch_rate)
+        summary.boundary_rule = watch.describe()
+        if echo is not None:
+            echo(summary.boundary_rule)
     if warmup:
         # The first inference allocates, and the online aligner's numba kernels compile on first use: pay
         # both before the stream starts, as a monitor that has been running would have.
