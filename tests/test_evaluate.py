@@ -373,12 +373,25 @@ def test_evaluate_on_known_progress_matches_hand_computation(bar_dataset: Path, 
     assert ceiling == pytest.approx(metrics.align_kendall_pairs(truth, defaults.pairs, defaults.seed))
     assert saved["embedding"]["align_kendall"] <= ceiling + 0.05 and ceiling < 0.99
     assert 0.0 <= saved["embedding"]["phase_acc"] <= 1.0
+    # Where the alignment is lost: each test demo against every expert, by scenario (named as the rows are),
+    # with the truth's ceiling beside; the hand computation on nominal.
+    by = saved["embedding"]["align_kendall_by_scenario"]
+    assert set(by) == set(rows) - {"all"}
+    experts = [index.demos[i] for i in index.experts]
+    ruler = _ruler_embedder(tmp_path)
+    taus = [np.mean([metrics.align_kendall(ruler.embed_demo(index.demos[d])[v], ruler.embed_demo(e)[v])
+                     for v in range(len(CAMERAS))]) for d in ("t_nominal_0", "t_nominal_1") for e in experts]
+    assert by["nominal"]["pairs"] == 2 * len(experts) == len(taus)
+    assert by["nominal"]["value"] == pytest.approx(np.mean(taus))
+    assert by["nominal"]["value"] > 0.8 and by["nominal"]["ceiling"] > 0.8  # the ruler sees the state
+    assert by["fold_unfold"]["ceiling"] < by["nominal"]["ceiling"]  # no single order to find in it
     cost = saved["cost"]
     assert cost["embed_ms_per_image"] > 0 and cost["fps_end_to_end"] > 0 and cost["hardware_string"]
 
     report = (out / "report.md").read_text()
     for scenario in ("nominal", "fake_fold", "fold_unfold", "fewer_folds", "all"):
         assert f"| {scenario} |" in report
+    assert "| scenario | align_kendall | ceiling | pairs |" in report
     assert "**pass**" in report and "time" in report
     for demo_id in TEST_DEMOS:
         png = out / f"progress_{demo_id}.png"

@@ -556,7 +556,14 @@ def _fake_evaluation(seed: int) -> dict:
             },
             "all": {"verdict": {"status": "-"}, "method": {"mae": {"mean": 0.2}}},
         },
-        "embedding": {"align_kendall": 0.5 + seed / 10, "probe_demos": 3},
+        "embedding": {
+            "align_kendall": 0.5 + seed / 10,
+            "probe_demos": 3,
+            "align_kendall_by_scenario": {
+                "nominal": {"value": 0.8 + seed / 100, "ceiling": 0.98, "pairs": 4},
+                "empty_table": {"value": None, "ceiling": None, "pairs": 0},
+            },
+        },
     }
 
 
@@ -587,6 +594,8 @@ def test_seeds_sweep_gives_mean_and_spread_of_every_verdict_and_metric(tmp_path)
     assert float(b["nominal/mae"]["mean"]) == pytest.approx(0.11)
     assert float(b["nominal/mae"]["std"]) == pytest.approx(0.01)
     assert float(b["embedding/align_kendall"]["mean"]) == pytest.approx(0.6)
+    assert float(b["embedding/align_kendall/nominal"]["mean"]) == pytest.approx(0.81)  # by scenario, too
+    assert "embedding/align_kendall/empty_table" not in b  # no value: nothing to average
     assert "verdict/fake_fold" in b and b["verdict/fake_fold"]["n"] == "0"  # reported: no threshold, no rate
     md = res.markdown.read_text()
     section = md[md.index("## Over seeds (`seed`)") :]

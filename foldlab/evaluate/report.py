@@ -209,6 +209,23 @@ def _cost_table(cost: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _alignment_table(cells: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    if not cells:
+        return []
+    lines = [
+        "",
+        "align_kendall of each test demo against every expert (each camera to the same camera), by scenario; "
+        "the ceiling is the same with the true progress (-: a progress that never changes, so no order "
+        "to find):",
+        "",
+        "| scenario | align_kendall | ceiling | pairs |",
+        "|---|---|---|---|",
+    ]
+    for name, c in cells.items():
+        lines.append(f"| {name} | {fmt(c.get('value'))} | {fmt(c.get('ceiling'))} | {c.get('pairs')} |")
+    return lines
+
+
 def write_report(result: Mapping[str, Any], path: str | Path) -> Path:
     """``report.md``: one row per scenario (method beside the ``time`` baseline, verdict), the other
     baselines, the confidence band, the embedding metrics, the cost figures and the notes."""
@@ -223,7 +240,8 @@ def write_report(result: Mapping[str, Any], path: str | Path) -> Path:
         _band_table(result.get("band") or {}),
         ["## Off-track alarm", "", *alarm_table(result.get("alarm") or {})],
         ["## Embedding", "", "| metric | value |", "|---|---|"]
-        + [f"| {k} | {fmt(emb.get(k))} |" for k in EMBEDDING_METRICS],
+        + [f"| {k} | {fmt(emb.get(k))} |" for k in EMBEDDING_METRICS]
+        + _alignment_table(emb.get("align_kendall_by_scenario") or {}),
         _cost_table(result.get("cost", {})),
     ]
     if result.get("notes"):

@@ -33,9 +33,13 @@ def evaluation_record(metrics: Mapping[str, Any]) -> tuple[dict[str, str], dict[
             v = row_value(metrics, row, name)
             if v is not None:
                 values[f"{row}/{name}"] = v
-    for name, v in (metrics.get("embedding") or {}).items():
+    embedding = metrics.get("embedding") or {}
+    for name, v in embedding.items():
         if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
             values[f"embedding/{name}"] = float(v)
+    for scenario, cell in (embedding.get("align_kendall_by_scenario") or {}).items():
+        if cell.get("value") is not None:
+            values[f"embedding/align_kendall/{scenario}"] = float(cell["value"])
     return verdicts, values
 
 
