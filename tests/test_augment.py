@@ -157,6 +157,30 @@ def test_perspective_warps_a_sequence_alike_and_fills_with_its_mean_colour() -> 
         Augment(32, perspective=1.5)
 
 
+def test_zoom_scales_a_sequence_alike_about_its_centre() -> None:
+    """``zoom`` (a camera higher or lower): one scale per sequence, every frame alike; zoomed out, the centre
+    keeps its pixels' content (shrunk) and the uncovered border takes the sequence's mean colour."""
+    plain = dict(brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1))
+    seq = torch.zeros(4, 3, 32, 32)
+    seq[:, 0, 8:24, 8:24] = 1.0  # a red square, 16 px, in the middle
+    torch.manual_seed(0)
+    out = Augment(32, **plain, zoom=(0.5, 0.5))(seq.clone())
+    torch.testing.assert_close(out, out[:1].expand_as(out))  # the same zoom for every frame
+    red = out[0, 0] > 0.5
+    rows, cols = red.any(1).nonzero().flatten(), red.any(0).nonzero().flatten()
+    assert 6 <= len(rows) <= 10 and 6 <= len(cols) <= 10  # half the size ...
+    centre = (float(rows.float().mean()), float(cols.float().mean()))
+    assert abs(centre[0] - 15.5) <= 1 and abs(centre[1] - 15.5) <= 1  # ... and centred
+    mean = seq.mean(dim=(0, 2, 3))
+    torch.testing.assert_close(out[0, :, 0, 0], mean)  # the uncovered corner: the mean colour, not black
+    drawn = {float(Augment(32, **plain, zoom=(0.6, 1.0))(seq.clone())[0, 0].sum()) for _ in range(4)}
+    assert len(drawn) == 4  # a new scale each call (sequence)
+    assert "zoom=(0.6, 1.0)" in repr(Augment(32, zoom=(0.6, 1.0)))
+    for bad in ((0.0, 1.0), (1.2, 0.8), (1.0,), "big"):
+        with pytest.raises(FoldlabError, match=r"zoom=.*scale range \[lo, hi\]"):
+            Augment(32, zoom=bad)
+
+
 def test_an_augmented_batch_does_not_depend_on_its_memory_layout() -> None:
     """The same images in another memory layout (a permuted view, as einsum or a channels-last loader makes)
     get the same augmentation bit for bit, hue rotation and sensor noise included: randn_like would follow a

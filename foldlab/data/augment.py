@@ -18,7 +18,9 @@ colour channel by its own factor (white balance, coloured light), ``grayscale`` 
 the sequences, and ``noise`` adds sensor noise of a random strength (drawn per sequence, fresh in every
 frame, as a sensor's is), and ``perspective`` warps a sequence as a camera placed elsewhere would see the
 table (a random homography moving each corner by up to that fraction of half the side; the uncovered border
-takes the sequence's mean colour, as more table would, rather than black).
+takes the sequence's mean colour, as more table would, rather than black), and ``zoom`` scales a sequence
+about its centre by a factor drawn in ``[lo, hi]``, as a camera mounted higher (< 1, the border filled the
+same way) or lower (> 1) would see it: the cloth, its folds and the arms at another size in pixels.
 
 A **camera curriculum** (``camera_ramp``, ``camera_share``) gives the camera changes to only a share of the
 sequences, rising linearly over training: the network first learns time on the cameras as they are, then the
@@ -108,8 +110,10 @@ class Augment:
             ``[0, noise]``; 0: off).
         perspective: the largest corner displacement of a random perspective warp, as a fraction of half the
             side (``RandomPerspective``'s ``distortion_scale``; 0: off).
+        zoom: ``(lo, hi)``: a scale factor drawn per sequence in that range, about the image centre
+            (``(1, 1)``, the default: off).
         camera_share: the share of sequences (of demos with ``rot90: demo``) that get the camera changes
-            (perspective, rot90, gain, grayscale, noise); 1 (the default): all of them.
+            (perspective, zoom, rot90, gain, grayscale, noise); 1 (the default): all of them.
         camera_ramp: ``(start, end)`` training batches: the share is 0 before ``start`` and rises linearly
             to ``camera_share`` at ``end`` (``None``, the default: ``camera_share`` from the first batch).
     """
@@ -133,6 +137,7 @@ class Augment:
         grayscale: float = 0.0,
         noise: float = 0.0,
         perspective: float = 0.0,
+        zoom: tuple[float, float] = (1.0, 1.0),
         camera_share: float = 1.0,
         camera_ramp: tuple[int, int] | None = None,
     ) -> None:
@@ -146,6 +151,16 @@ class Augment:
         self.gain = float(gain)
         self.grayscale, self.noise = float(grayscale), float(noise)
         self.perspective = float(perspective)
+        try:
+            zlo, zhi = (float(v) for v in zoom)
+        except (TypeError, ValueError):
+            zlo = zhi = math.nan
+        if not (0.0 < zlo <= zhi <= 4.0):
+            raise FoldlabError(
+                f"Augment: zoom={zoom!r} must be a scale range [lo, hi] with 0 < lo <= hi <= 4, e.g. "
+                "[0.6, 1.0] ([1, 1]: off)"
+            )
+        self.zoom = (zlo, zhi)
         if not 0.0 <= float(camera_share) <= 1.0:
             raise FoldlabError(f"Augment: camera_share={camera_share!r} must be a share in [0, 1]")
         if camera_ramp is not None:
@@ -197,7 +212,8 @@ class Augment:
 
     @property
     def _has_camera(self) -> bool:
-        return bool(self.rot90 or self.gain or self.grayscale or self.noise or self.perspective)
+        return bool(self.rot90 or self.gain or self.grayscale or self.noise or self.perspective
+                    or self.zoom != (1.0, 1.0))
 
     def camera_share_at(self, step: int) -> float:
         """The share of sequences that get the camera changes at training batch ``step``."""
@@ -219,6 +235,12 @@ class Augment:
             start, end = v2.RandomPerspective.get_params(w, h, self.perspective)
             fill = images.mean(dim=(0, 2, 3)).tolist()
             images = v2.functional.perspective(images, start, end, fill=fill)
+        if self.zoom != (1.0, 1.0):
+            lo, hi = self.zoom
+            scale = lo + (hi - lo) * float(torch.rand(()))
+            fill = images.mean(dim=(0, 2, 3)).tolist()
+            images = v2.functional.affine(images, angle=0.0, translate=[0, 0], scale=scale, shear=[0.0, 0.0],
+                                          interpolation=v2.InterpolationMode.BILINEAR, fill=fill)
         if self.rot90:
             k, mirror = turn or self._draw_turn()
             images = torch.rot90(images, k, dims=(2, 3))
@@ -285,7 +307,8 @@ class Augment:
         erase = f", erase={self.erase}, erase_scale={self.erase_scale}" if self.erase > 0 else ""
         camera = ", ".join(
             f"{k}={v}" for k, v in (("rot90", self.rot90), ("gain", self.gain), ("grayscale", self.grayscale),
-                                     ("noise", self.noise), ("perspective", self.perspective)) if v
+                                     ("noise", self.noise), ("perspective", self.perspective),
+                                     ("zoom", self.zoom if self.zoom != (1.0, 1.0) else None)) if v
         )
         if camera and (self.camera_ramp is not None or self.camera_share < 1.0):
             camera += f", camera_share={self.camera_share}, camera_ramp={self.camera_ramp}"
