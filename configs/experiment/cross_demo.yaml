@@ -7,7 +7,8 @@
 # (configs/sweep/cross_demo_seeds.yaml, README "Training", seventeenth round), against the quickstart of the same
 # draws: in distribution 13.7 verdicts of 19 against 12.7, align_kendall 0.47 against 0.43, random motion under
 # 0.1 in every seed; on the shifted look align_kendall 0.57 against 0.54 but 14.3 verdicts against 15.0. Better in
-# distribution, not on the shifted look: the quickstart stays without it. Its cost: one 96 x 96 distance matrix a step.
+# distribution, not on the shifted look: the quickstart stays without it. Its cost: one 96 x 96 distance matrix a
+# step.
 model:
   loss_terms:
     cross_demo: {weight: 0.2, gap: 0.5, warmup: 0.5}
