@@ -357,8 +357,16 @@ def alarm_roc(
     from sklearn.metrics import roc_auc_score
 
     on, off, per_scenario = [], [], {}
+    counts: dict[str, np.ndarray] = {}  # scenario: flagged on-track, on-track, flagged off-track, off-track
     for demo, s in scored:
         scenario = (demo.meta or {}).get("scenario")
+        if alarm.threshold is not None:
+            truth = off_track_frames(demo)
+            truth = np.zeros(s.size, dtype=bool) if truth is None else truth
+            flag = s > alarm.threshold
+            counts.setdefault(str(scenario), np.zeros(4, dtype=np.int64))[:] += (
+                int(flag[~truth].sum()), int((~truth).sum()), int(flag[truth].sum()), int(truth.sum())
+            )
         if scenario == nominal:
             on.append(s)
             continue
@@ -389,6 +397,15 @@ def alarm_roc(
         if alarm.threshold is not None:
             out["false_alarm_rate"] = float(np.mean(y_on > alarm.threshold))
             out["detection_rate"] = float(np.mean(y_off > alarm.threshold))
+    if counts:  # every scenario: is a new look of the task (on-track frames) taken for no task?
+        out["flagged_by_scenario"] = {
+            k: {
+                "on_track": float(c[0] / c[1]) if c[1] else None,
+                "off_track": float(c[2] / c[3]) if c[3] else None,
+                "frames": int(c[1] + c[3]),
+            }
+            for k, c in sorted(counts.items())
+        }
     return out
 
 
@@ -445,4 +462,18 @@ def alarm_table(report: dict[str, Any]) -> list[str]:
         "|---|---|",
     ]
     lines += [f"| {k} | {v:.3f} |" for k, v in report.get("roc_auc_by_scenario", {}).items()]
+    flagged = report.get("flagged_by_scenario") or {}
+    if flagged:
+        share = lambda v: "-" if v is None else f"{v:.1%}"  # noqa: E731
+        lines += [
+            "",
+            "Frames flagged at that threshold, every scenario: on-track frames flagged are false alarms "
+            "(in a steady demo of another look, the alarm taking a new look of the task for no task); "
+            "off-track frames flagged are detections.",
+            "",
+            "| scenario | on-track frames flagged | off-track frames flagged | frames |",
+            "|---|---|---|---|",
+        ]
+        lines += [f"| {k} | {share(c['on_track'])} | {share(c['off_track'])} | {c['frames']} |"
+                  for k, c in flagged.items()]
     return lines

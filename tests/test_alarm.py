@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from foldlab.alarm import OffTrackAlarm, alarm_roc
+from foldlab.alarm import OffTrackAlarm, alarm_roc, alarm_table
 from foldlab.errors import FoldlabError
 from foldlab.progress import ProgressEstimator
 
@@ -64,6 +64,30 @@ def test_off_track_frames_score_high_and_normal_ones_do_not(alarm: OffTrackAlarm
     assert report["roc_auc"] > 0.95 and report["on_track_frames"] == 80 and report["off_track_frames"] == 40
     assert 0.0 <= report["false_alarm_rate"] < 0.2
     assert report["method"] == "history" and report["bank_demos"] == 3 + 12
+
+
+def test_every_scenario_says_how_many_of_its_frames_are_flagged(alarm: OffTrackAlarm) -> None:
+    """``flagged_by_scenario``: the share of each scenario's on-track frames flagged (false alarms, e.g. a
+    steady demo seen in a new look, here the normal curve shifted) and of its off-track ones (detections)."""
+    rng = np.random.default_rng(1)
+    normal, off = _path(80, rng), _path(80, rng)
+    off[0, 40:] = rng.normal(0, 1.5, (40, D))
+    new_look = _path(80, rng) + 0.8  # the task, seen otherwise: every frame moved alike
+    s = {k: alarm.scores(v) for k, v in (("normal", normal), ("off", off), ("new_look", new_look))}
+    demos = [_Demo("nominal", 80), _Demo("random_motion", 80, (40, 79)), _Demo("unseen_location", 80)]
+    report = alarm_roc(alarm, list(zip(demos, (s["normal"], s["off"], s["new_look"]), strict=True)))
+    flagged, thr = report["flagged_by_scenario"], alarm.threshold
+    assert flagged["random_motion"] == {
+        "on_track": pytest.approx(np.mean(s["off"][:40] > thr)),
+        "off_track": pytest.approx(np.mean(s["off"][40:] > thr)),
+        "frames": 80,
+    }
+    assert flagged["nominal"]["off_track"] is None and flagged["nominal"]["on_track"] < 0.2
+    assert flagged["unseen_location"]["on_track"] > 0.9  # the new look is taken for no task
+    assert "unseen_location" not in report["roc_auc_by_scenario"]  # not an off-track case: no AUC
+    table = "\n".join(alarm_table(report))
+    assert "| scenario | on-track frames flagged | off-track frames flagged | frames |" in table
+    assert f"| random_motion | {flagged['random_motion']['on_track']:.1%} |" in table
 
 
 def test_the_history_sees_what_one_frame_cannot(alarm: OffTrackAlarm, bank: list[np.ndarray]) -> None:
