@@ -604,6 +604,61 @@ def test_seeds_sweep_gives_mean_and_spread_of_every_verdict_and_metric(tmp_path)
     assert "| nominal/mae | 0.11 ± 0.01 | 0.11 ± 0.01 |" in section
 
 
+def test_a_paired_sweep_compares_each_value_with_the_first_seed_by_seed(tmp_path):
+    """``paired: recipe``: within each look, recipe b minus recipe a on the seeds both completed. The seeds
+    move every run by far more than the recipes differ (1 per seed against 0.3), which the groups' spread
+    shows and the paired differences do not."""
+    from foldlab.sweep.record import record_evaluation
+
+    def objective(trial, config, trial_dir, spec):
+        seed, margin = config["seed_everything"], config["model"]["margin"]
+        metrics = _fake_evaluation(seed + (1 if margin > 0.2 else 0))  # b passes nominal one seed later
+        record_evaluation(trial, metrics)
+        return 1.0 + seed + margin + (0.5 if config["data"]["root"] == "shifted" else 0.0)
+
+    space = {
+        "recipe": {"map": {"a": {"model.margin": 0.1}, "b": {"model.margin": 0.4}}},
+        "look": {"map": {"training": {"data.root": "training"}, "shifted": {"data.root": "shifted"}}},
+        "seed": {"map": {s: {"seed_everything": s, "data.seed": s} for s in range(3)}},
+    }
+    spec = parse_sweep(_spec(tmp_path, space, seeds="seed", paired="recipe", plots=False), base_config={})
+    res = run_sweep(spec, trial_function=objective, log=_quiet).results
+    rows = list(csv.DictReader((res.csv.parent / "paired.csv").open()))
+    cell = {(r["context"], r["quantity"]): r for r in rows}
+    assert {r["value"] for r in rows} == {"b"} and {r["baseline"] for r in rows} == {"a"}
+    assert {r["context"] for r in rows} == {"look=training", "look=shifted"}  # the look is held
+    for look in ("training", "shifted"):
+        d = cell[(f"look={look}", "val/frac_pos_closer")]
+        assert float(d["mean"]) == pytest.approx(0.3) and float(d["std"]) == pytest.approx(0.0, abs=1e-12)
+        assert (d["n"], d["seeds"]) == ("3", "0 1 2")
+        # b is _fake_evaluation(seed + 1): nominal fails from seed 1, where a fails from seed 2
+        assert float(cell[(f"look={look}", "passed")]["mean"]) == pytest.approx(-1 / 3)
+        assert float(cell[(f"look={look}", "nominal/mae")]["mean"]) == pytest.approx(0.01)
+    md = res.markdown.read_text()
+    section = md[md.index("## Paired by seed (`seed`) along `recipe`: each value minus `a`"):]
+    assert "| seeds with more / as many / fewer verdicts | 0 / 2 / 1 | 0 / 2 / 1 |" in section
+    assert "look=training: b − a (3 seeds)" in section
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        ({"paired": "recipe"}, "needs `seeds:` too"),
+        ({"seeds": "seed", "paired": "seed"}, "not a parameter of the space other than the seeds"),
+        ({"seeds": "seed", "paired": "lr"}, "not a parameter of the space other than the seeds"),
+        ({"seeds": "seed", "paired": "solo"}, "needs at least two values"),
+    ],
+)
+def test_bad_paired_options_are_clear_errors(tmp_path, extra, match):
+    space = {
+        "recipe": {"map": {"a": {"model.margin": 0.1}, "b": {"model.margin": 0.4}}},
+        "solo": {"map": {"x": {"model.lr": 0.001}}},
+        "seed": {"map": {0: {"seed_everything": 0}, 1: {"seed_everything": 1}}},
+    }
+    with pytest.raises(SweepError, match=match):
+        parse_sweep(_spec(tmp_path, space, **extra), base_config={})
+
+
 def test_packaged_sweep_by_name_from_an_empty_folder(tmp_path, monkeypatch, capsys):
     import argparse
 

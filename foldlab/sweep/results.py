@@ -1,7 +1,8 @@
 """A study's results: ``results.csv`` (every trial), ``results.md`` (a table, best first),
 ``best_config.yaml`` (the best trial's values as a ready ``foldlab fit --config`` file), Optuna's plots
 (:mod:`foldlab.sweep.plots`)
-and, for a seeds sweep, ``seeds.csv`` (mean and spread over seeds, :mod:`foldlab.sweep.seeds`).
+and, for a seeds sweep, ``seeds.csv`` (mean and spread over seeds, :mod:`foldlab.sweep.seeds`) and, with
+``paired:``, ``paired.csv`` (each value against the first, seed by seed).
 
 Written into the sweep's ``output_dir`` by every worker when it stops, and by ``foldlab sweep --report``.
 Every file is replaced atomically (:mod:`foldlab.atomic`): workers that stop together never leave a torn one.
@@ -19,7 +20,7 @@ from typing import Any
 from foldlab.atomic import atomic_write_text
 from foldlab.sweep.configs import best_config, write_config
 from foldlab.sweep.record import METRICS_ATTR, VERDICTS_ATTR, passed
-from foldlab.sweep.seeds import SeedGroup, group_over_seeds
+from foldlab.sweep.seeds import PairedComparison, SeedGroup, group_over_seeds, paired_over_seeds
 from foldlab.sweep.spec import SweepSpec
 
 __all__ = ["ResultFiles", "collect_rows", "write_results"]
@@ -151,6 +152,36 @@ def _seeds_csv(groups: list[SeedGroup]) -> str:
     return _csv_text(rows, ["group", "quantity", "n", "mean", "std", "min", "max", "seeds"])
 
 
+def _paired_section(pairs: list[PairedComparison], spec: SweepSpec) -> list[str]:
+    lines = [
+        "",
+        f"## Paired by seed (`{spec.seeds}`) along `{spec.paired}`: each value minus `{pairs[0].baseline}`",
+        "",
+        "Mean ± spread (sample std) of the differences on the seeds both runs completed, the other "
+        "parameters held; every figure in `paired.csv`.",
+        "",
+    ]
+    head = ["quantity", *[f"{p.context}: {p.value} − {p.baseline} ({len(p.seeds)} seeds)" for p in pairs]]
+    body = [[_quantity_label(q), *[p.differences[q].text() if q in p.differences else "" for p in pairs]]
+            for q in pairs[0].differences]
+    counts = [p.verdicts_more_same_fewer for p in pairs]
+    if any(c is not None for c in counts):
+        body.insert(2, ["seeds with more / as many / fewer verdicts",
+                        *["" if c is None else " / ".join(map(str, c)) for c in counts]])
+    return lines + _table(head, body)
+
+
+def _paired_csv(pairs: list[PairedComparison]) -> str:
+    rows = [
+        {"context": p.context, "value": p.value, "baseline": p.baseline, "quantity": q, "n": d.n,
+         "mean": d.mean, "std": d.std, "min": d.min, "max": d.max, "seeds": " ".join(str(x) for x in p.seeds)}
+        for p in pairs
+        for q, d in p.differences.items()
+    ]
+    columns = ["context", "value", "baseline", "quantity", "n", "mean", "std", "min", "max", "seeds"]
+    return _csv_text(rows, columns)
+
+
 def _plots_section(study: Any, spec: SweepSpec, out: Path) -> tuple[list[str], list[Path]]:
     from foldlab.sweep.plots import write_plots
 
@@ -232,6 +263,13 @@ def write_results(
             lines += _seeds_section(groups, spec)
             seeds_path = out / "seeds.csv"
             atomic_write_text(seeds_path, _seeds_csv(groups))
+        if spec.paired is not None:
+            along = next(p for p in spec.space.params if p.name == spec.paired)
+            pairs = paired_over_seeds(rows, names, spec.seeds, spec.paired, along.values[0], spec.metric,
+                                      verdicts=verdicts, metrics=metrics)
+            if pairs:
+                lines += _paired_section(pairs, spec)
+                atomic_write_text(out / "paired.csv", _paired_csv(pairs))
     plot_paths: list[Path] = []
     if spec.plots if plots is None else plots:
         plot_lines, plot_paths = _plots_section(study, spec, out)

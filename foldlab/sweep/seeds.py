@@ -4,6 +4,12 @@ For each group (a configuration: the values of every other parameter) and each q
 the number of verdicts passed, each scenario's verdict as a pass rate, each recorded metric) it gives the
 number of seeds, the mean, the sample standard deviation (the spread), min and max. Groups are ranked by the
 objective's mean, best first. Only COMPLETE trials count.
+
+**Paired by seed** (:func:`paired_over_seeds`, the sweep's ``paired: PARAM``): a seed fixes a run's draws
+(initialisation, batches, augmentation), and runs vary between draws more than recipes do, so two recipes
+are compared best on the same seeds. Along one parameter, each value's run minus the first value's (the
+baseline) on every seed both completed: the mean and spread of those differences, and on how many seeds
+the value passed more, as many or fewer verdicts. The other parameters (a look, say) are held fixed.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["SeedGroup", "Spread", "group_over_seeds", "spread"]
+__all__ = ["PairedComparison", "SeedGroup", "Spread", "group_over_seeds", "paired_over_seeds", "spread"]
 
 
 @dataclass(frozen=True)
@@ -113,3 +119,65 @@ def group_over_seeds(
     ]
     sign = -1.0 if direction == "maximize" else 1.0
     return sorted(out, key=lambda g: (sign * g.quantities[metric].mean, g.label))
+
+
+@dataclass(frozen=True)
+class PairedComparison:
+    """``value`` against ``baseline`` (of the paired parameter) within one context (the other parameters'
+    values), on the seeds both completed: each quantity's difference (value minus baseline) over them."""
+
+    context: str
+    value: Any
+    baseline: Any
+    seeds: list[Any]
+    differences: dict[str, Spread]
+    #: seeds on which the value passed more, as many and fewer verdicts than the baseline
+    verdicts_more_same_fewer: tuple[int, int, int] | None
+
+
+def paired_over_seeds(
+    rows: Sequence[Mapping[str, Any]],
+    params: Sequence[str],
+    seed_param: str,
+    along: str,
+    baseline: Any,
+    metric: str,
+    *,
+    verdicts: Sequence[str] = (),
+    metrics: Sequence[str] = (),
+) -> list[PairedComparison]:
+    """Every value of ``along`` but ``baseline`` against it, seed by seed, in each context (see the module
+    docstring); complete rows only, values compared by their text (a YAML key 0 and a stored "0" alike)."""
+    done = [r for r in rows if r["state"] == "complete" and r.get(metric) is not None]
+    context_params = [p for p in params if p not in (seed_param, along)]
+    by_context: dict[str, dict[str, dict[str, Mapping[str, Any]]]] = {}
+    shown: dict[str, Any] = {}
+    for r in done:
+        context = _label({p: r.get(p) for p in context_params})
+        value = str(r.get(along))
+        shown.setdefault(value, r.get(along))
+        by_context.setdefault(context, {}).setdefault(value, {})[str(r.get(seed_param))] = r
+    base = str(baseline)
+    out = []
+    for context, runs in by_context.items():
+        ref = runs.get(base, {})
+        for value, mine in runs.items():
+            if value == base:
+                continue
+            common = sorted((s for s in mine if s in ref), key=lambda s: mine[s]["trial"])  # in run order
+            if not common:
+                continue
+            pairs = [(mine[s], ref[s]) for s in common]
+            quantities = [metric, *(["passed"] if verdicts or metrics else []), *metrics]
+            deltas = {
+                q: [a[q] - b[q] for a, b in pairs if a.get(q) is not None and b.get(q) is not None]
+                for q in quantities
+            }
+            passed = deltas.get("passed")
+            counts = None if passed is None else (
+                sum(x > 0 for x in passed), sum(x == 0 for x in passed), sum(x < 0 for x in passed)
+            )
+            seeds = [mine[s].get(seed_param) for s in common]
+            diffs = {q: spread(d) for q, d in deltas.items()}
+            out.append(PairedComparison(context, shown[value], baseline, seeds, diffs, counts))
+    return out

@@ -23,6 +23,8 @@ A sweep file (``configs/sweep/*.yaml``)::
                                        # go into results.csv (default: a progress/ objective evaluates val)
     seeds: seed                        # a space parameter that only repeats runs: results.md gives the mean
                                        # and spread over it of the objective, each verdict, metric (seeds.csv)
+    paired: recipe                     # with seeds: each value of this parameter against its first one, seed
+                                       # by seed (the mean and spread of the differences; paired.csv)
     plots: true                        # Optuna's plots (HTML + PNG) in <output_dir>/plots, linked from
                                        # results.md
 """
@@ -60,6 +62,7 @@ SWEEP_KEYS = (
     "seed",
     "evaluate",
     "seeds",
+    "paired",
     "plots",
 )
 LOGGERS = ("wandb", "csv", "none", "base")
@@ -93,6 +96,7 @@ class SweepSpec:
     seed: int | None = 0
     evaluate_split: str | None = None
     seeds: str | None = None
+    paired: str | None = None
     plots: bool = True
 
     @property
@@ -254,8 +258,25 @@ def _outputs(raw: dict[str, Any], path: Path | None, space: SearchSpace) -> dict
     names = [p.name for p in space.params]
     if seeds is not None and seeds not in names:
         raise SweepError(f"{where(path, 'seeds')}: {seeds!r} is not a parameter of the space (have: {names})")
+    paired = raw.get("paired")
+    if paired is not None:
+        if seeds is None:
+            raise SweepError(f"{where(path, 'paired')}: pairs runs by seed, so it needs `seeds:` too")
+        if paired not in names or paired == seeds:
+            raise SweepError(
+                f"{where(path, 'paired')}: {paired!r} is not a parameter of the space other than the seeds "
+                f"({seeds!r}); have: {names}"
+            )
+        param = next(p for p in space.params if p.name == paired)
+        if len(param.values) < 2:
+            raise SweepError(
+                f"{where(path, 'paired')}: {paired!r} needs at least two values to compare (its first one is "
+                "the baseline); it has "
+                f"{list(param.values) or 'a range, not a list of values'}"
+            )
     plots = _bool_field(raw.get("plots", True), where(path, "plots"))
-    return {"logger": logger, "wandb": dict(wandb), "evaluate_split": split, "seeds": seeds, "plots": plots}
+    return {"logger": logger, "wandb": dict(wandb), "evaluate_split": split, "seeds": seeds, "paired": paired,
+            "plots": plots}
 
 
 def parse_sweep(raw: Any, path: Path | None = None, base_config: dict[str, Any] | None = None) -> SweepSpec:
