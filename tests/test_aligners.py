@@ -620,3 +620,30 @@ def test_a_windowed_guided_stream_holds_bounded_rows_and_is_exact_until_a_cut(rn
     for bad in (0, True, 2.5, "600"):
         with pytest.raises(ValueError, match=r"stream_window must be a whole number of frames >= 1, or null"):
             GuidedDTW(stream_window=bad)
+
+
+def test_parallel_batches_leave_torch_on_the_threads_it_was_given() -> None:
+    """Numba's OpenMP pool shares the OpenMP runtime with torch; starting it used to set torch's thread count
+    to every core (a one-thread sweep worker trained its later trials on two). In a fresh interpreter with
+    ``OMP_NUM_THREADS=1``: torch stays on one thread after both parallel batch kernels, and after
+    ``torch.set_num_threads(2)`` stays on two."""
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import torch, numpy as np\n"
+        "from foldlab.aligners import DTW, ProgressDTW\n"
+        "q = [np.random.default_rng(i).random((20, 4)).astype(np.float32) for i in range(3)]\n"
+        "seen = [torch.get_num_threads()]\n"
+        "ProgressDTW(max_step=3).align_many(q, q); seen.append(torch.get_num_threads())\n"
+        "DTW().align_many(q, q); seen.append(torch.get_num_threads())\n"
+        "torch.set_num_threads(2)\n"
+        "ProgressDTW(max_step=3).align_many(q, q); seen.append(torch.get_num_threads())\n"
+        "print(seen)\n"
+    )
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "2"}
+    env.pop("NUMBA_THREADING_LAYER", None)
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[1, 1, 1, 2]"

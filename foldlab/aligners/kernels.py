@@ -61,6 +61,11 @@ infinities between them, so one table per frame serves every expert. Ties go to 
 
 from __future__ import annotations
 
+import functools
+import sys
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 from numba import njit, prange
 
@@ -743,7 +748,7 @@ def dtw_pair(x, yt, start, stop, pattern, window, open_end, path):
 
 
 @njit(cache=True, parallel=True)
-def dtw_many(xs, qoff, yt, eoff, pq, pe, pattern, window, open_end, costs, paths, poff, pfirst):
+def _dtw_many(xs, qoff, yt, eoff, pq, pe, pattern, window, open_end, costs, paths, poff, pfirst):
     """The pairs ``p`` = (query ``pq[p]``, expert ``pe[p]``) in parallel, any pairs (every query against
     every expert, or each camera's query against its own experts) in one call.
 
@@ -1132,7 +1137,7 @@ def guided_online_step(
 
 
 @njit(cache=True, parallel=True)
-def progress_many(xs, qoff, yt, eoff, pq, pe, s, f, lam, open_begin, costs, path_j, joff):
+def _progress_many(xs, qoff, yt, eoff, pq, pe, s, f, lam, open_begin, costs, path_j, joff):
     """The pairs ``p`` = (query ``pq[p]``, expert ``pe[p]``) of the paper's aligner in parallel.
 
     ``path_j``: int64; pair ``p``'s matched expert frames are ``path_j[joff[p]:joff[p + 1]]`` (one per
@@ -1252,3 +1257,30 @@ def column_medians(a, valid):
                 k += 1
         out[j] = np.median(buf[:k]) if k > 0 else np.nan
     return out
+
+
+def _keeps_torch_threads(kernel: Callable[..., Any]) -> Callable[..., Any]:
+    """``kernel`` (a ``parallel=True`` one), leaving torch's thread count as it was.
+
+    Numba's OpenMP threading layer shares the OpenMP runtime with torch, and starting its thread pool sets
+    that runtime's thread count to numba's (all cores): torch then runs on every core, whatever
+    ``OMP_NUM_THREADS`` or ``torch.set_num_threads`` said. A sweep worker started with one thread trained
+    every trial after its first evaluation on two, and two such workers on two cores ran 3x slower. torch is
+    only read when something imported it (the exported runtime has none).
+    """
+
+    @functools.wraps(kernel)
+    def run(*args: Any) -> Any:
+        torch = sys.modules.get("torch")
+        before = torch.get_num_threads() if torch is not None else None
+        try:
+            return kernel(*args)
+        finally:
+            if before is not None and torch.get_num_threads() != before:
+                torch.set_num_threads(before)
+
+    return run
+
+
+dtw_many = _keeps_torch_threads(_dtw_many)
+progress_many = _keeps_torch_threads(_progress_many)
