@@ -360,9 +360,9 @@ def alarm_roc(
     counts: dict[str, np.ndarray] = {}  # scenario: flagged on-track, on-track, flagged off-track, off-track
     for demo, s in scored:
         scenario = (demo.meta or {}).get("scenario")
+        mask = off_track_frames(demo)
         if alarm.threshold is not None:
-            truth = off_track_frames(demo)
-            truth = np.zeros(s.size, dtype=bool) if truth is None else truth
+            truth = np.zeros(s.size, dtype=bool) if mask is None else mask
             flag = s > alarm.threshold
             counts.setdefault(str(scenario), np.zeros(4, dtype=np.int64))[:] += (
                 int(flag[~truth].sum()), int((~truth).sum()), int(flag[truth].sum()), int(truth.sum())
@@ -372,7 +372,6 @@ def alarm_roc(
             continue
         if scenarios is not None and scenario not in scenarios:
             continue
-        mask = off_track_frames(demo)
         if mask is not None and mask.any():
             off.append(s[mask])
             per_scenario.setdefault(scenario, []).append(s[mask])
