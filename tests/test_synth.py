@@ -16,8 +16,8 @@ from scipy.stats import spearmanr
 
 from foldlab.data.synth import PRESETS, SCENARIOS, STEP_WEIGHTS, Preset, SynthError, generate
 from foldlab.data.synth import writer as synth_writer
-from foldlab.data.synth.looks import SHIFTED, TRAIN, Look
-from foldlab.data.synth.render import CAMERAS, make_scene, render_cameras, render_world
+from foldlab.data.synth.looks import CAMERA, LENS_FIELDS, SHIFTED, TRAIN, Look
+from foldlab.data.synth.render import CAMERA_SETS, CAMERAS, Scene, make_scene, render_cameras, render_world
 from foldlab.data.synth.scenarios import TWO_STEP_WEIGHTS, is_off_track, off_track_mask, spans
 from foldlab.data.synth.writer import Job, build_demo
 
@@ -351,7 +351,7 @@ def test_unseen_location_is_never_drawn_in_training() -> None:
 def test_shifted_look_lies_outside_every_training_range() -> None:
     for f in fields(Look):
         a, b = getattr(TRAIN, f.name), getattr(SHIFTED, f.name)
-        if f.name == "name":
+        if f.name == "name" or f.name in LENS_FIELDS:  # the camera look's effects: off in both
             continue
         if isinstance(a, tuple) and a and isinstance(a[0], float) and a != (0.0, 0.0):
             assert b[0] > a[1] or b[1] < a[0], (f.name, a, b)  # disjoint ranges
@@ -391,6 +391,95 @@ def test_shifted_preset_is_a_full_dataset(tmp_path: Path) -> None:
         assert demo.meta["look"] == "shifted" and demo.meta["shirt"]["soft"] and demo.progress is not None
     with pytest.raises(SynthError, match="look must be one of train, shifted"):
         generate(tmp_path / "bad", preset=Preset(1, 0, 0, 0, 32, 0.2, look="moon"), progress=False)
+
+
+def test_camera_look_is_the_training_scene_through_other_cameras() -> None:
+    for f in fields(Look):
+        if f.name in LENS_FIELDS:
+            assert getattr(CAMERA, f.name)[1] > 0, f.name  # every lens effect is on
+        elif f.name not in ("name", "cameras"):
+            assert getattr(CAMERA, f.name) == getattr(TRAIN, f.name), f.name
+    assert CAMERA.lens and not TRAIN.lens and not SHIFTED.lens
+    assert CAMERA.cameras not in (TRAIN.cameras, SHIFTED.cameras) and CAMERA.cameras in CAMERA_SETS
+    for i in range(3):
+        train = make_scene(np.random.default_rng(i), "nominal", 96, 64)
+        cam = make_scene(np.random.default_rng(i), "nominal", 96, 64, CAMERA)
+        assert train.lens is None and cam.lens is not None and cam.info["look"] == "camera"
+        # the same draws give the same shirt and table: only the cameras differ
+        assert cam.info["shirt"] == train.info["shirt"] and cam.info["table"] == train.info["table"]
+        lens = cam.info["lens"]
+        drawn = (
+            ("defocus_px", CAMERA.defocus, 64),
+            ("shake_px", CAMERA.shake, 64),
+            ("motion_blur", CAMERA.motion_blur, 1),
+            ("jpeg_quality", CAMERA.jpeg, 1),
+        )
+        for key, (lo, hi), scale in drawn:
+            assert all(lo * scale - 1e-3 <= v <= hi * scale + 1e-3 for v in lens[key]), (key, lens[key])
+        for k in range(len(CAMERAS)):  # every camera maps the table somewhere no training camera does
+            h, t = cam.homographies[k], train.homographies[k]
+            assert np.abs(h / h[2, 2] - t / t[2, 2]).max() > 0.2
+    unseen = make_scene(np.random.default_rng(0), "unseen_location", 96, 64, CAMERA)
+    assert unseen.info["look"] == "camera+unseen_location" and unseen.info["table"] == "tiles"
+    assert unseen.lens is not None and unseen.info["camera_set"] == CAMERA.cameras
+
+
+def _lens_scene(**effects: float) -> Scene:
+    """A camera-look scene with only ``effects`` on (defocus, keep, shake, drift in px or shares; jpeg), and
+    no sensor noise or flicker, so that what a frame shows is the effect alone."""
+    scene = make_scene(np.random.default_rng(0), "nominal", 96, 64, CAMERA)
+    assert scene.lens is not None
+    n = len(CAMERAS)
+    for name in ("defocus", "keep", "shake", "drift"):
+        setattr(scene.lens, name, [float(effects.get(name, 0.0))] * n)
+    scene.lens.jpeg = [int(effects.get("jpeg", 0))] * n
+    scene._noise = np.zeros((128, 128, 3), np.float32)
+    scene.flicker = 0.0
+    return scene
+
+
+def _frames(scene: Scene, worlds: list[np.ndarray]) -> list[np.ndarray]:
+    rng = np.random.default_rng(1)
+    return [render_cameras(scene, w, rng)[0].astype(np.float32) for w in worlds]
+
+
+def test_camera_look_blurs_smears_shakes_drifts_and_compresses() -> None:
+    scene = _lens_scene()
+    state = build_demo(Job(0, "d", "nominal", "train", 0, True), 0, 64, 0.5, 1.5, "camera")[1]
+    world, _ = render_world(scene, state.frames[0], state.shoulders)
+    sharp = _frames(scene, [world, world])
+    assert np.array_equal(sharp[0], sharp[1])  # with every effect off, a still scene gives still frames
+
+    def detail(img: np.ndarray) -> float:
+        return float(cv2.Laplacian(img, cv2.CV_32F).var())
+
+    assert detail(_frames(_lens_scene(defocus=1.5), [world])[0]) < 0.5 * detail(sharp[0])
+    # motion blur: a white square appearing is half there in the frame that keeps half the last exposure
+    lit = world.copy()
+    lit[40:60, 40:60] = 255
+    now = _frames(_lens_scene(), [lit])[0]
+    smeared = _frames(_lens_scene(keep=0.5), [world, lit])[1]
+    assert np.abs(smeared - (0.5 * sharp[0] + 0.5 * now)).max() <= 2.0
+    assert np.abs(now - sharp[0]).max() > 100  # (the square does show)
+    shaken = _frames(_lens_scene(shake=2.0), [world] * 4)
+    assert min(np.abs(a - b).mean() for a, b in zip(shaken, shaken[1:], strict=False)) > 1.0
+    jpeg = _frames(_lens_scene(jpeg=20), [world])[0]
+    assert 0.5 < np.abs(jpeg - sharp[0]).mean() < 10
+    level = np.array([f.mean() for f in _frames(_lens_scene(drift=0.1), [world] * 80)])
+    rel = level / level.mean() - 1
+    assert rel.std() > 0.01 and np.corrcoef(rel[:-1], rel[1:])[0, 1] > 0.7  # a slow wander, not a flicker
+
+
+def test_camera_preset_is_a_full_dataset(tmp_path: Path) -> None:
+    from foldlab.data import load_dataset
+
+    assert PRESETS["camera"].look == "camera"
+    small = Preset(3, 1, test_nominal=1, test_per_scenario=0, size=48, frame_scale=0.2, look="camera")
+    index = load_dataset(generate(tmp_path / "c", preset=small, seed=1, workers=1, progress=False))
+    for demo in index.demos.values():
+        assert demo.meta["look"] == "camera" and demo.meta["camera_set"] == "low"
+        lens = {"defocus_px", "motion_blur", "shake_px", "exposure_drift", "jpeg_quality"}
+        assert set(demo.meta["lens"]) == lens
 
 
 def test_off_track_follows_the_phases() -> None:

@@ -12,10 +12,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("root", help="output folder (must be missing or empty, unless --force)")
     parser.add_argument(
         "--preset",
-        choices=["quick", "default", "shifted"],  # = foldlab.data.synth.PRESETS (not imported: fast --help)
+        # = foldlab.data.synth.PRESETS (not imported: a fast --help)
+        choices=["quick", "default", "shifted", "camera"],
         default="default",
         help="quick: 30 short 64 px demos (seconds, for tests); default: 60 train / 10 val / 42 test at "
-        "128 px; shifted: 8 train / 6 val / 23 test at 160 px, every look outside the training ranges",
+        "128 px; shifted: 8 train / 6 val / 23 test at 160 px, every look outside the training ranges; "
+        "camera: the training scene through other cameras (low viewpoints, blur, shake, exposure drift, "
+        "JPEG), 8 / 6 / 23 at 96 px",
     )
     parser.add_argument("--seed", type=int, default=0, help="same seed, same dataset (default: 0)")
     parser.add_argument("--size", type=int, default=None, help="frame side in pixels (default: the preset's)")

@@ -23,7 +23,7 @@ class Preset:
     world_scale: float = 1.5  # world image side / frame side
     expert_fraction: float = 0.05
     min_experts: int = 3
-    look: str = "train"  # ranges every demo's look is drawn from (looks.LOOKS): "train" or "shifted"
+    look: str = "train"  # the ranges every demo's look is drawn from (looks.LOOKS): train, shifted or camera
 
 
 PRESETS: dict[str, Preset] = {
@@ -32,6 +32,10 @@ PRESETS: dict[str, Preset] = {
     # every demo (its own experts and val split included) outside the training ranges, at 160 px
     "shifted": Preset(
         train=8, val=6, test_nominal=4, test_per_scenario=1, size=160, frame_scale=1.0, look="shifted"
+    ),
+    # the training scene through other cameras: low viewpoints, blur, shake, exposure drift, JPEG, at 96 px
+    "camera": Preset(
+        train=8, val=6, test_nominal=4, test_per_scenario=1, size=96, frame_scale=1.0, look="camera"
     ),
 }
 

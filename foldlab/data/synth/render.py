@@ -4,8 +4,9 @@ The world image (``world`` x ``world`` pixels, table inside an 8% floor margin) 
 table (with distractor objects), the cloth's layers (each a texture warped by its affine map, shaded while
 tilted, with a shadow that grows with its height), then the arms and hands (sleeve, forearm, hand blob,
 larger and with a farther shadow when lifted). Each camera warps it by its homography, then applies its own
-gain, white balance, vignetting, a per-frame flicker and pixel noise. Colours are BGR, as OpenCV writes
-them. What stays fixed over a demo's frames (the :class:`Scene`) is drawn by :mod:`.scene`.
+gain, white balance, vignetting, a per-frame flicker and pixel noise (and, in the camera look, shake, blur,
+exposure drift and JPEG compression). Colours are BGR, as OpenCV writes them. What stays fixed over a demo's
+frames (the :class:`Scene`) is drawn by :mod:`.scene`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from foldlab.data.synth.cloth import Layer
 from foldlab.data.synth.motion import FrameState
-from foldlab.data.synth.scene import CAMERA_SETS, CAMERAS, Scene, make_scene
+from foldlab.data.synth.scene import CAMERA_SETS, CAMERAS, Lens, Scene, make_scene
 from foldlab.data.synth.surfaces import MARGIN
 
 __all__ = ["CAMERAS", "CAMERA_SETS", "MARGIN", "Scene", "make_scene", "render_cameras", "render_world"]
@@ -154,14 +155,22 @@ def _draw_hands(img: np.ndarray, scene: Scene, state: FrameState, shoulders: np.
 
 
 def render_cameras(scene: Scene, world_img: np.ndarray, rng: np.random.Generator) -> list[np.ndarray]:
-    """The three camera frames (BGR uint8, ``size`` x ``size``) of one world image, with lighting noise."""
+    """The three camera frames (BGR uint8, ``size`` x ``size``) of one world image, with lighting noise.
+
+    With a :class:`~foldlab.data.synth.scene.Lens` (the camera look) each camera also shakes, blurs (defocus,
+    then the previous exposure blended in), drifts in exposure and JPEG-compresses its frame; ``rng`` draws
+    the shake and the drift only then, so the other looks' frames are what they were.
+    """
     s = scene.size
     if scene._noise is None:
         # a bank of sensor noise, cropped at a random place per frame: as random-looking as fresh noise
         # and many times cheaper to draw
         scene._noise = scene.noise_sigma * rng.standard_normal((2 * s, 2 * s, 3), dtype=np.float32)
+    lens = scene.lens
     out = []
-    for hom, gain, bias in zip(scene.homographies, scene.gains, scene.bias, strict=True):
+    for k, (hom, gain, bias) in enumerate(zip(scene.homographies, scene.gains, scene.bias, strict=True)):
+        if lens is not None:
+            hom = _shaken(lens, k, s, rng) @ hom
         img = cv2.warpPerspective(
             world_img,
             hom,
@@ -171,10 +180,47 @@ def render_cameras(scene: Scene, world_img: np.ndarray, rng: np.random.Generator
             borderValue=scene.floor,
         )
         flicker = 1.0 + scene.flicker * float(rng.standard_normal())
+        if lens is not None:
+            img = _exposed(lens, k, img)
+            flicker *= 1.0 + _drift(lens, k, rng)
         f = cv2.multiply(img, gain, dtype=cv2.CV_32F, scale=flicker)
         y, x = rng.integers(0, s, 2)
         f += scene._noise[y : y + s, x : x + s]
         f += bias
         np.clip(f, 0, 255, out=f)
-        out.append(f.astype(np.uint8))
+        frame = f.astype(np.uint8)
+        if lens is not None and lens.jpeg[k] > 0:
+            ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, lens.jpeg[k]])
+            frame = cv2.imdecode(buf, cv2.IMREAD_COLOR) if ok else frame
+        out.append(frame)
     return out
+
+
+def _shaken(lens: Lens, k: int, size: int, rng: np.random.Generator) -> np.ndarray:
+    """Camera ``k``'s mount this frame: its offset and roll wander (AR(1), 0.8 of the last frame's kept)."""
+    scale = lens.shake[k]
+    step = rng.standard_normal(3) * np.array([scale, scale, scale * 0.5 * math.pi / 180 / (0.01 * size)])
+    off = lens.offset[k] = 0.8 * lens.offset[k] + 0.6 * step
+    c = size / 2
+    rot = cv2.getRotationMatrix2D((c, c), math.degrees(off[2]), 1.0)
+    rot[:, 2] += off[:2]
+    return np.vstack([rot, [0.0, 0.0, 1.0]])
+
+
+def _exposed(lens: Lens, k: int, img: np.ndarray) -> np.ndarray:
+    """Defocus, then a long exposure: the frame keeps ``keep`` of the previous one (moving things smear)."""
+    if lens.defocus[k] > 0:
+        img = cv2.GaussianBlur(img, (0, 0), lens.defocus[k])
+    prev = lens.previous[k]
+    if prev is not None and lens.keep[k] > 0:
+        img = cv2.addWeighted(prev, lens.keep[k], img, 1.0 - lens.keep[k], 0.0)
+    lens.previous[k] = img
+    return img
+
+
+def _drift(lens: Lens, k: int, rng: np.random.Generator) -> float:
+    """Camera ``k``'s auto exposure this frame: a slow wander (AR(1), 0.95 kept) of ``drift``'s size."""
+    e = lens.exposure[k] = 0.95 * lens.exposure[k] + math.sqrt(1 - 0.95**2) * lens.drift[k] * float(
+        rng.standard_normal()
+    )
+    return e

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from foldlab.data.synth.cloth import Layer, ShirtShape, apply_folds
-from foldlab.data.synth.looks import TRAIN, UNSEEN_LOCATION, Look
+from foldlab.data.synth.looks import TRAIN, Look, with_unseen_location
 from foldlab.data.synth.surfaces import (
     MARGIN,
     UNSEEN_PATTERNS,
@@ -25,7 +25,7 @@ from foldlab.data.synth.surfaces import (
     table_image,
 )
 
-__all__ = ["CAMERAS", "CAMERA_SETS", "Scene", "make_scene"]
+__all__ = ["CAMERAS", "CAMERA_SETS", "Lens", "Scene", "make_scene"]
 
 CAMERAS: tuple[str, ...] = ("cam0", "cam1", "cam2")
 # Where each camera sees the table's corners (TL, TR, BR, BL), as fractions of the frame: cam0 from the
@@ -42,7 +42,67 @@ _SHIFTED_CORNERS = (
     ((1.12, -0.12), (1.12, 1.12), (-0.12, 1.12), (-0.12, -0.12)),
     ((0.99, 0.97), (0.01, 0.97), (0.30, 0.22), (0.70, 0.22)),
 )
-CAMERA_SETS = {"train": _CAMERA_CORNERS, "shifted": _SHIFTED_CORNERS}
+# The camera look's: low from the front (the far edge a narrow band, the near corners cut off); low from the
+# front-left corner (the table a diamond, its far half foreshortened); low from the right side (its near edge
+# at the bottom, the image's right towards the table's back edge).
+_LOW_CORNERS = (
+    ((0.22, 0.16), (0.78, 0.16), (1.15, 0.96), (-0.15, 0.96)),
+    ((-0.06, 0.56), (0.50, 0.16), (1.06, 0.56), (0.50, 1.08)),
+    ((0.78, 0.14), (1.12, 0.98), (-0.12, 0.98), (0.22, 0.14)),
+)
+CAMERA_SETS = {"train": _CAMERA_CORNERS, "shifted": _SHIFTED_CORNERS, "low": _LOW_CORNERS}
+
+
+@dataclass
+class Lens:
+    """What each camera does to a frame beyond its gains and noise (the camera look), and its running state.
+
+    Per camera: a defocus blur sigma (px), the share of the previous exposure a frame keeps (motion blur), the
+    shake's scale (px; its roll in radians is 0.5 deg per 1% of the frame), the auto exposure's wander and a
+    JPEG quality (0: none). The state is what carries from frame to frame: the previous exposure, the mount's
+    offset and roll, the exposure's drift.
+    """
+
+    defocus: list[float]
+    keep: list[float]
+    shake: list[float]
+    drift: list[float]
+    jpeg: list[int]
+    previous: list[np.ndarray | None] = field(default_factory=list)
+    offset: list[np.ndarray] = field(default_factory=list)
+    exposure: list[float] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = len(self.defocus)
+        self.previous = [None] * n
+        self.offset = [np.zeros(3) for _ in range(n)]  # dx, dy (px), roll (rad)
+        self.exposure = [0.0] * n
+
+    def info(self) -> dict[str, Any]:
+        return {
+            "defocus_px": [round(v, 4) for v in self.defocus],
+            "motion_blur": [round(v, 4) for v in self.keep],
+            "shake_px": [round(v, 4) for v in self.shake],
+            "exposure_drift": [round(v, 4) for v in self.drift],
+            "jpeg_quality": list(self.jpeg),
+        }
+
+
+def _lens(rng: np.random.Generator, size: int, look: Look, cameras: int) -> Lens:
+    """Each camera's lens effects, drawn within ``look``'s ranges."""
+
+    def draw(r: tuple[float, float], scale: float = 1.0) -> list[float]:
+        return [float(rng.uniform(*r)) * scale for _ in range(cameras)]
+
+    lo, hi = look.jpeg
+    jpeg = [int(rng.integers(lo, hi + 1)) if hi > 0 else 0 for _ in range(cameras)]
+    return Lens(
+        defocus=draw(look.defocus, size),
+        keep=draw(look.motion_blur),
+        shake=draw(look.shake, size),
+        drift=draw(look.exposure_drift),
+        jpeg=jpeg,
+    )
 
 
 @dataclass
@@ -65,6 +125,7 @@ class Scene:
     noise_sigma: float
     flicker: float
     specular: np.ndarray | None = None  # (world, world) float32 added where the cloth is, for shiny shirts
+    lens: Lens | None = None  # blur, shake, exposure drift and compression (the camera look); None: none
     cloth: bool = True  # False: nothing on the table (empty_table)
     soft: bool = False  # soft shading and a dark outline on every cloth layer (the shifted look)
     info: dict[str, Any] = field(default_factory=dict)
@@ -141,10 +202,10 @@ def _specular(rng: np.random.Generator, world: int) -> np.ndarray:
 def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int, look: Look = TRAIN) -> Scene:
     """Draw a demo's fixed look (shirt, table, people, cameras, lighting) from ``rng`` within ``look``.
 
-    The ``unseen_location`` case takes the table and lighting of the shifted look (``UNSEEN_LOCATION``).
+    The ``unseen_location`` case takes the table and lighting of the shifted look (``with_unseen_location``).
     """
-    if scenario == "unseen_location" and look == TRAIN:
-        look = UNSEEN_LOCATION
+    if scenario == "unseen_location":
+        look = with_unseen_location(look)
     scale = 0.45 if scenario == "tiny_shirt" else rng.uniform(*look.shirt_scale)
     shape = shirt_shape(rng, world, scale, look)
     shiny = scenario == "other_shirt"
@@ -157,6 +218,8 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int, l
     homs, gains, bias, lighting = _cameras(rng, world, size, look)
     specular = _specular(rng, world) if shiny else None
     cloth = scenario != "empty_table"
+    # drawn only for a look with lens effects, so every other look draws what it drew before
+    lens = _lens(rng, size, look, len(homs)) if look.lens else None
     info = {
         "shirt": {
             **tex_info,
@@ -177,6 +240,8 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int, l
         "lighting": lighting,
         "camera_set": look.cameras,
     }
+    if lens is not None:
+        info["lens"] = lens.info()
     return Scene(
         world=world,
         size=size,
@@ -194,6 +259,7 @@ def make_scene(rng: np.random.Generator, scenario: str, world: int, size: int, l
         noise_sigma=float(rng.uniform(*look.noise)),
         flicker=float(rng.uniform(0.01, 0.03)),
         specular=specular,
+        lens=lens,
         cloth=cloth,
         soft=look.soft,
         info=info,

@@ -339,7 +339,8 @@ def generate(
             output, which is replaced only once the new dataset is complete.
         preset: ``"quick"`` (30 short 64 px demos, for tests), ``"default"`` (60 train, 10 val, 42 test at
             128 px), ``"shifted"`` (8 train, 6 val, 23 test at 160 px, every look outside the training
-            ranges: :mod:`.looks`), or a :class:`Preset`.
+            ranges: :mod:`.looks`), ``"camera"`` (8, 6, 23 at 96 px: the training scene through other
+            cameras, with blur, shake, exposure drift and JPEG), or a :class:`Preset`.
         seed: the same seed gives the same dataset (byte-identical csv/json, identical decoded frames).
         size: frame side in pixels (default: the preset's).
         workers: processes rendering demos in parallel (default: the CPUs available; 1 = in this process).
