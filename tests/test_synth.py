@@ -16,7 +16,7 @@ from scipy.stats import spearmanr
 
 from foldlab.data.synth import PRESETS, SCENARIOS, STEP_WEIGHTS, Preset, SynthError, generate
 from foldlab.data.synth import writer as synth_writer
-from foldlab.data.synth.looks import CAMERA, LENS_FIELDS, SHIFTED, TRAIN, Look
+from foldlab.data.synth.looks import CAMERA, LENS_FIELDS, LOOKS, SHIFTED, TRAIN, Look
 from foldlab.data.synth.render import CAMERA_SETS, CAMERAS, Scene, make_scene, render_cameras, render_world
 from foldlab.data.synth.scenarios import TWO_STEP_WEIGHTS, is_off_track, off_track_mask, spans
 from foldlab.data.synth.writer import Job, build_demo
@@ -661,6 +661,8 @@ def test_cli_module(tmp_path: Path) -> None:
     assert isinstance(cmd.HELP, str) and "\n" not in cmd.HELP
     preset_action = next(a for a in parser._actions if a.dest == "preset")
     assert list(preset_action.choices) == list(PRESETS)
+    look_action = next(a for a in parser._actions if a.dest == "look")
+    assert list(look_action.choices) == list(LOOKS)
     with pytest.raises(SynthError, match="not empty"):
         cmd.run(args)
 
@@ -679,6 +681,24 @@ def test_demo_counts_override_the_preset(tmp_path: Path) -> None:
     assert len(index.experts) == 3  # at least 3 experts, the first training demos
     info = json.loads((tmp_path / "q" / "synth.json").read_text())
     assert info["config"]["train"] == 5 and info["config"]["val"] == 0
+
+
+def test_look_overrides_the_preset(tmp_path: Path) -> None:
+    """``--look`` draws a preset's demos from another look: here the camera look's two halves."""
+    from foldlab.data import load_dataset
+
+    for look, camera_set, lens in (("camera_views", "low", False), ("camera_lens", "train", True)):
+        _, _, rc = _synth_cli(
+            str(tmp_path / look), "--preset", "quick", "--size", "32", "--train", "3", "--val", "0",
+            "--workers", "1", "--look", look,
+        )
+        assert rc == 0
+        assert json.loads((tmp_path / look / "synth.json").read_text())["config"]["look"] == look
+        for demo in load_dataset(tmp_path / look).demos.values():
+            assert demo.meta["look"].startswith(look) and demo.meta["camera_set"] == camera_set
+            assert ("lens" in demo.meta) == lens
+    with pytest.raises(SynthError, match="--look must be one of train, shifted, camera"):
+        generate(tmp_path / "bad", preset="quick", look="moon", progress=False)
 
 
 # -- the verdict rule of every case, on hand-made curves ----------------------------------------------------

@@ -8,7 +8,7 @@ HELP = "generate a synthetic multi-camera shirt-folding dataset with ground-trut
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the root folder and the options (preset, seed, size, demo counts, workers, force)."""
+    """Add the root folder and the options (preset, seed, size, demo counts, look, workers, force)."""
     parser.add_argument("root", help="output folder (must be missing or empty, unless --force)")
     parser.add_argument(
         "--preset",
@@ -33,6 +33,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--val", type=int, default=None, metavar="N", help="validation demos (default: the preset's)"
     )
     parser.add_argument(
+        # = foldlab.data.synth.looks.LOOKS
+        "--look",
+        choices=["train", "shifted", "camera", "camera_views", "camera_lens"],
+        default=None,
+        help="the look every demo is drawn from, instead of the preset's (docs/EVALUATION.md, "
+        "Generalisation); camera_views and camera_lens: the camera look's viewpoints alone, its lens alone",
+    )
+    parser.add_argument(
         "--workers", type=int, default=None, help="processes rendering demos in parallel (default: all CPUs)"
     )
     parser.add_argument(
@@ -53,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
         force=args.force,
         train=args.train,
         val=args.val,
+        look=args.look,
     )
     print(f"wrote synthetic dataset to {root}")
     return 0

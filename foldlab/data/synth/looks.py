@@ -11,6 +11,8 @@ not. Three low, oblique viewpoints none of the others has, and what a real camer
 renderer otherwise never does: defocus, motion blur (each exposure keeps part of the previous one, so moving
 arms smear and ghost), a shaking mount, auto exposure drifting over the demo and JPEG compression, at 96 px.
 A recipe that only learnt the other looks' pixel-exact, static, sharp frames shows it here.
+``CAMERA_VIEWS`` and ``CAMERA_LENS`` are its two halves (its viewpoints with a clean lens; its lens through
+the training cameras), to tell which one a recipe fails on.
 
 =====================  ======================================  ===========================================
 what                   training (``TRAIN``)                    shifted (``SHIFTED``)
@@ -53,6 +55,8 @@ from dataclasses import dataclass, replace
 
 __all__ = [
     "CAMERA",
+    "CAMERA_LENS",
+    "CAMERA_VIEWS",
     "LENS_FIELDS",
     "LOOKS",
     "SHIFTED",
@@ -147,4 +151,13 @@ def with_unseen_location(look: Look) -> Look:
 
 UNSEEN_LOCATION = with_unseen_location(TRAIN)
 
-LOOKS: dict[str, Look] = {look.name: look for look in (TRAIN, SHIFTED, CAMERA)}
+# The camera look's two halves, to tell which one a recipe fails on: its viewpoints with a clean lens, and its
+# lens effects through the training cameras (`foldlab synth --preset camera --look camera_views`).
+CAMERA_VIEWS = replace(
+    CAMERA,
+    name="camera_views",
+    **{name: (0, 0) if name == "jpeg" else (0.0, 0.0) for name in LENS_FIELDS},
+)
+CAMERA_LENS = replace(CAMERA, name="camera_lens", cameras=TRAIN.cameras)
+
+LOOKS: dict[str, Look] = {look.name: look for look in (TRAIN, SHIFTED, CAMERA, CAMERA_VIEWS, CAMERA_LENS)}

@@ -201,10 +201,14 @@ def _check_root(root: Path, force: bool) -> bool:
 
 
 def _resolve_preset(
-    preset: str | Preset, size: int | None, train: int | None = None, val: int | None = None
+    preset: str | Preset,
+    size: int | None,
+    train: int | None = None,
+    val: int | None = None,
+    look: str | None = None,
 ) -> tuple[str, Preset]:
-    """The preset's name (``"custom"`` for a :class:`Preset`) and its settings, ``size``, ``train`` and
-    ``val`` applied."""
+    """The preset's name (``"custom"`` for a :class:`Preset`) and its settings, ``size``, ``train``, ``val``
+    and ``look`` applied."""
     if isinstance(preset, str):
         if preset not in PRESETS:
             raise SynthError(f"unknown synth preset {preset!r}; accepted: {', '.join(PRESETS)}")
@@ -224,6 +228,10 @@ def _resolve_preset(
         if isinstance(count, bool) or int(count) != count or not least <= count <= 10_000:
             raise SynthError(f"synth --{field} must be an integer from {least} to 10000 demos, got {count!r}")
         cfg = replace(cfg, **{field: int(count)})
+    if look is not None:
+        if look not in LOOKS:
+            raise SynthError(f"synth --look must be one of {', '.join(LOOKS)}, got {look!r}")
+        cfg = replace(cfg, look=look)
     if cfg.look not in LOOKS:
         raise SynthError(f"synth preset look must be one of {', '.join(LOOKS)}, got {cfg.look!r}")
     return name, cfg
@@ -331,6 +339,7 @@ def generate(
     progress: bool = True,
     train: int | None = None,
     val: int | None = None,
+    look: str | None = None,
 ) -> Path:
     """Generate a synthetic multi-camera folding dataset at ``root`` (DATA.md layout) and return its path.
 
@@ -348,8 +357,9 @@ def generate(
         progress: show a tqdm progress bar.
         train, val: how many training / validation demos (default: the preset's). The test split stays
             the preset's; the experts are the first 5% of the training demos (at least 3).
+        look: the ranges every demo's look is drawn from (:data:`.looks.LOOKS`; default: the preset's).
     """
-    name, cfg = _resolve_preset(preset, size, train, val)
+    name, cfg = _resolve_preset(preset, size, train, val, look)
     _check_counts(workers, seed)
     root = Path(root).expanduser().absolute()
     replacing = _check_root(root, force)
