@@ -7,7 +7,9 @@
 # paired with the quickstart on the same seeds (configs/sweep/cross_demo_seeds.yaml and stop 31's paired sweeps;
 # README "Training", seventeenth round): in distribution 14.2 verdicts of 19 against 13.0, align_kendall 0.48
 # against 0.44; on the shifted look 14.6 against 14.8, align_kendall 0.57 against 0.54 (higher in every seed),
-# validation frac_pos_closer 0.82 against 0.86. Its cost: one 96 x 96 distance matrix a step.
+# validation frac_pos_closer 0.82 against 0.86. Through other cameras (the camera look, seeds 0-2, nineteenth
+# round) validation 0.62 against 0.69, lower in every seed, align_kendall level, 9.7 verdicts against 10.0: not
+# the quickstart's default. Its cost: one 96 x 96 distance matrix a step.
 model:
   loss_terms:
     cross_demo: {weight: 0.2, gap: 0.5, warmup: 0.5}
