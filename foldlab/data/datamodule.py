@@ -231,6 +231,14 @@ class FoldDataModule(L.LightningDataModule):
             )
         return ids
 
+    @property
+    def val_ids(self) -> list[str]:
+        """The demos validation reads: the val split, or the training demos where it is empty (warned
+        once)."""
+        if getattr(self, "_val_ids_cache", None) is None:
+            self._val_ids_cache = self._val_ids()
+        return self._val_ids_cache
+
     def _val_ids(self, index: DemoIndex | None = None) -> list[str]:
         index = index or self.index
         assert index is not None
