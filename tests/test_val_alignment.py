@@ -9,6 +9,7 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import pytest
+import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 
 from foldlab.callbacks import ValAlignment
@@ -63,19 +64,30 @@ def test_it_is_the_mean_alignment_of_val_demos_with_experts(make_dataset, tmp_pa
         ValAlignment(max_demos=0)
 
 
+def _fit(root: Path, tmp_path: Path, run: Path, callbacks: list) -> TCNModule:
+    L.seed_everything(0)
+    trainer = L.Trainer(
+        accelerator="cpu", max_steps=4, val_check_interval=2, check_val_every_n_epoch=None,
+        logger=L.pytorch.loggers.CSVLogger(str(run), name="csv"), callbacks=callbacks,
+        enable_checkpointing=any(isinstance(c, ModelCheckpoint) for c in callbacks),
+        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=1, log_every_n_steps=1,
+    )
+    model = TCNModule(**MODEL)
+    trainer.fit(model, datamodule=_datamodule(root, tmp_path))
+    return model
+
+
 def test_training_logs_it_and_a_checkpoint_can_monitor_it(make_dataset, tmp_path: Path) -> None:
     root = make_dataset(tmp_path / "data", n_demos=6, num_frames=20)
-    dm = _datamodule(root, tmp_path)
     run = tmp_path / "run"
     best = ModelCheckpoint(dirpath=run / "ckpt", monitor="val/align_kendall", mode="max",
                            filename="best-{step}", save_top_k=1)
-    trainer = L.Trainer(
-        accelerator="cpu", max_steps=4, val_check_interval=2, check_val_every_n_epoch=None,
-        logger=L.pytorch.loggers.CSVLogger(str(run), name="csv"), callbacks=[ValAlignment(), best],
-        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=1, log_every_n_steps=1,
-    )
-    trainer.fit(TCNModule(**MODEL), datamodule=dm)
+    watched = _fit(root, tmp_path, run, [ValAlignment(), best])
     rows = list(csv.DictReader(open(next(run.glob("csv/*/metrics.csv")))))
     logged = [float(r["val/align_kendall"]) for r in rows if r.get("val/align_kendall")]
     assert len(logged) == 2 and all(-1.0 <= v <= 1.0 for v in logged)  # steps 2 and 4, not the sanity check
     assert best.best_model_path and best.best_model_score == pytest.approx(max(logged))
+    # watching draws nothing from the run's random streams: the same training without it, weight for weight
+    plain = _fit(root, tmp_path, tmp_path / "plain", [])
+    for (name, a), b in zip(watched.state_dict().items(), plain.state_dict().values(), strict=True):
+        assert torch.equal(a, b), name
