@@ -42,7 +42,7 @@ trainer:
         save_last: true
     # val/align_kendall at every validation: the val demos aligned with the experts, label-free; it sees what
     # frac_pos_closer does not (a camera's blur and shake: README "Training", nineteenth round). About 3 s each.
-    - class_path: foldlab.callbacks.ValAlignment
+    - class_path: foldlab.evaluate.during_fit.ValAlignment
 model:
   # 16 x 16 maps: finer detail than 8 x 8; each image standardised by its own channel statistics (exposure,
   # white balance): on another look the quickstart learns with it and nothing without it (README "Training")

@@ -247,8 +247,9 @@ def test_trial_config_layers_and_reroots_outputs(tmp_path):
     assert cfg["evaluate_after_fit"] is False
     assert cfg["trainer"]["logger"] is False  # the sweep's loggers replace the base's
     assert cfg["trainer"]["default_root_dir"] == trial_dir
-    dirs = [cb["init_args"]["dirpath"] for cb in cfg["trainer"]["callbacks"]]
-    assert dirs and all(d == f"{trial_dir}/checkpoints" for d in dirs)
+    callbacks = cfg["trainer"]["callbacks"]
+    dirs = [cb["init_args"]["dirpath"] for cb in callbacks if "dirpath" in cb.get("init_args", {})]
+    assert len(dirs) == 2 and all(d == f"{trial_dir}/checkpoints" for d in dirs)  # the quickstart's two
     assert "runs/quickstart" not in yaml.safe_dump(cfg)
     # The best config keeps the base's loggers and evaluation, rooted at <output_dir>/best.
     best = best_config(spec, {"model.lr": 0.02, "bs": 16}, tmp_path / "out" / "best")

@@ -1,5 +1,5 @@
-"""`foldlab.callbacks.ValAlignment`: the val demos' alignment with the experts, logged at every validation,
-label-free, and usable as a checkpoint monitor."""
+"""`foldlab.evaluate.during_fit.ValAlignment`: the val demos' alignment with the experts, logged at every
+validation, label-free, and usable as a checkpoint monitor."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ import pytest
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 
-from foldlab.callbacks import ValAlignment
 from foldlab.data import FoldDataModule
 from foldlab.embed import Embedder
+from foldlab.evaluate.during_fit import ValAlignment
 from foldlab.evaluate.metrics import align_kendall
 from foldlab.models import TCNModule
 
