@@ -41,7 +41,7 @@ trainer:
         save_top_k: 0
         save_last: true
     # val/align_kendall at every validation: the val demos aligned with the experts, label-free; it sees what
-    # frac_pos_closer does not (a camera's blur and shake: README "Training", nineteenth round). About 3 s each.
+    # frac_pos_closer does not (a camera's blur and shake: README "Training", nineteenth round). 2.8 s each.
     - class_path: foldlab.evaluate.during_fit.ValAlignment
 model:
   # 16 x 16 maps: finer detail than 8 x 8; each image standardised by its own channel statistics (exposure,
