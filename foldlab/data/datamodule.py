@@ -338,5 +338,5 @@ class FoldDataModule(L.LightningDataModule):
         """``val_batches`` batches of the val split, the same every epoch, not augmented."""
         hp = self.hparams
         # A seed of its own so validation batches are not the first training batches' twins.
-        return self._loader(self._val_ids() if self.index else [], hp.val_batches, hp.seed + 1_000_003,
+        return self._loader(self.val_ids if self.index else [], hp.val_batches, hp.seed + 1_000_003,
                             fixed=True, augment=False)

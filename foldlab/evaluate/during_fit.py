@@ -10,8 +10,8 @@ from typing import Any
 
 import lightning as L
 import numpy as np
-import torch
 
+from foldlab.embed import Embedder
 from foldlab.evaluate.metrics import align_kendall
 
 __all__ = ["ValAlignment"]
@@ -56,25 +56,12 @@ class ValAlignment(L.Callback):
         if not experts or not demos:
             return None
         was_training = module.training
-        module.eval()
-        try:
-            emb = {i: self._embed(module, cache.frames(i)) for i in experts + demos}
+        try:  # the inference embedder (eval mode, batched), on the frames validation reads
+            embedder = Embedder(module, cache.size, device=str(module.device), batch_size=self.batch_size)
+            emb = {i: embedder.embed_frames(np.array(cache.frames(i))) for i in experts + demos}
         finally:
             module.train(was_training)
         cameras = range(len(emb[demos[0]]))
         taus = [align_kendall(emb[d][v], emb[e][v]) for d in demos for e in experts for v in cameras]
         finite = [t for t in taus if np.isfinite(t)]
         return float(np.mean(finite)) if finite else None
-
-    def _embed(self, module: L.LightningModule, frames: np.ndarray) -> np.ndarray:
-        """(V, T, S, S, 3) uint8 frames -> (V, T, d) float32 embeddings, in batches."""
-        out = []
-        with torch.no_grad():
-            for camera in frames:
-                parts = []
-                for start in range(0, len(camera), self.batch_size):
-                    chw = np.ascontiguousarray(camera[start : start + self.batch_size].transpose(0, 3, 1, 2))
-                    images = torch.from_numpy(chw).to(module.device, torch.float32) / 255.0
-                    parts.append(module.embed(images).float().cpu().numpy())
-                out.append(np.concatenate(parts))
-        return np.stack(out)

@@ -68,9 +68,9 @@ class Lens:
     shake: list[float]
     drift: list[float]
     jpeg: list[int]
-    previous: list[np.ndarray | None] = field(default_factory=list)
-    offset: list[np.ndarray] = field(default_factory=list)
-    exposure: list[float] = field(default_factory=list)
+    previous: list[np.ndarray | None] = field(init=False)
+    offset: list[np.ndarray] = field(init=False)
+    exposure: list[float] = field(init=False)
 
     def __post_init__(self) -> None:
         n = len(self.defocus)
