@@ -199,3 +199,111 @@ def test_an_augmented_batch_does_not_depend_on_its_memory_layout() -> None:
     assert rotated.is_contiguous()
     luma = torch.tensor([0.299, 0.587, 0.114]).view(1, 3, 1, 1)
     torch.testing.assert_close((rotated * luma).sum(1), (images * luma).sum(1), rtol=0, atol=1e-5)
+
+
+PLAIN = dict(brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1))
+
+
+def _checkerboard(n: int, size: int = 32) -> torch.Tensor:
+    y, x = torch.meshgrid(torch.arange(size), torch.arange(size), indexing="ij")
+    board = (((y // 2) + (x // 2)) % 2).float() * 0.6 + 0.2
+    return board.expand(n, 3, size, size).clone()
+
+
+def test_lens_effects_are_off_by_default() -> None:
+    """No lens option: no blur, ghost, shake, flicker or JPEG, and no draws from the random stream (a recipe
+    without them keeps its exact augmentation)."""
+    aug = Augment(32, **PLAIN, noise=0.05)
+    assert not aug._has_optics and aug.jpeg is None
+    images = _checkerboard(4)
+    torch.manual_seed(0)
+    first = aug(images.clone())
+    torch.manual_seed(0)
+    assert torch.equal(Augment(32, **PLAIN, noise=0.05, blur=0, ghost=0, shake=0, flicker=0)(images), first)
+
+
+def test_blur_softens_a_sequence_alike_and_keeps_its_light() -> None:
+    seq = _checkerboard(5)
+    for s in range(6):
+        torch.manual_seed(s)
+        out = Augment(32, **PLAIN, blur=0.06)(seq.clone())
+        torch.testing.assert_close(out, out[:1].expand_as(out))  # one sigma for the whole sequence
+        torch.testing.assert_close(out.mean(), seq.mean(), atol=2e-3, rtol=0)
+    # Over draws the sigma ranges over [0, 0.06 * 32] px: some frames lose most of the board's contrast.
+    spreads = []
+    for s in range(12):
+        torch.manual_seed(s)
+        spreads.append(float(Augment(32, **PLAIN, blur=0.06)(seq.clone()).std()))
+    assert min(spreads) < 0.5 * float(seq.std()) and max(spreads) <= float(seq.std()) + 1e-6
+
+
+def test_ghost_blends_each_frame_with_its_previous_one_by_one_share_per_sequence() -> None:
+    seq = torch.rand(6, 3, 16, 16, generator=torch.Generator().manual_seed(0))
+    before = torch.rand(6, 3, 16, 16, generator=torch.Generator().manual_seed(1))
+    aug = Augment(16, **PLAIN, ghost=0.5)
+    shares = set()
+    for s in range(8):
+        torch.manual_seed(s)
+        out = aug(seq.clone(), previous=before)
+        share = ((out - seq) / (before - seq)).flatten()  # out = seq + w (before - seq): w for every pixel
+        assert float(share.min()) >= -1e-4 and float(share.max()) <= 0.5 + 1e-4
+        torch.testing.assert_close(share, share[:1].expand_as(share), atol=1e-3, rtol=0)
+        shares.add(round(float(share[0]), 3))
+    assert len(shares) == 8  # a new share per draw
+    with pytest.raises(FoldlabError, match="ghost needs the previous frames"):
+        aug(seq.clone())
+
+
+def test_shake_moves_each_frame_by_its_own_sub_pixel_offset() -> None:
+    """A horizontal ramp moved by dx pixels changes by dx times its slope everywhere but at the border."""
+    size = 32
+    ramp = torch.linspace(0, 1, size).expand(8, 3, size, size).clone()
+    slope = 1.0 / (size - 1)
+    torch.manual_seed(0)
+    out = Augment(size, **PLAIN, shake=0.02)(ramp.clone())
+    dx = ((out - ramp)[:, 0, 8:-8, 8:-8] / slope).flatten(1)  # offset in pixels, away from the border
+    torch.testing.assert_close(dx, dx[:, :1].expand_as(dx), atol=1e-3, rtol=0)  # a shift, not a warp
+    assert float(dx.abs().max()) <= 0.02 * size + 1e-3  # within the asked share of the side
+    assert len({round(float(v), 3) for v in dx[:, 0]}) == 8  # each frame its own
+
+
+def test_flicker_gives_each_frame_its_own_exposure() -> None:
+    seq = torch.full((8, 3, 8, 8), 0.5)
+    torch.manual_seed(0)
+    out = Augment(8, **PLAIN, flicker=0.2)(seq.clone())
+    factor = (out / seq).flatten(1)
+    torch.testing.assert_close(factor, factor[:, :1].expand_as(factor))  # one factor per frame
+    assert float((factor - 1).abs().max()) <= 0.2 + 1e-6 and float(factor[:, 0].std()) > 0.02
+
+
+def test_jpeg_compresses_a_sequence_at_one_quality_drawn_in_its_range() -> None:
+    noise = torch.rand(4, 3, 8, 8, generator=torch.Generator().manual_seed(0))
+    images = torch.nn.functional.interpolate(noise, size=32, mode="bilinear")  # a photo's smooth detail
+    errors = {}
+    for q in (10, 90):
+        torch.manual_seed(0)
+        out = Augment(32, **PLAIN, jpeg=(q, q))(images.clone())
+        assert torch.equal(out * 255, (out * 255).round())  # 8-bit, as a camera writes it
+        errors[q] = float((out - images).abs().mean())
+    assert errors[10] > 1.5 * errors[90] > 0  # lower quality, more loss
+    torch.manual_seed(0)
+    ranged = Augment(32, **PLAIN, jpeg=(10, 90))
+    assert len({float((ranged(images.clone()) - images).abs().mean()) for _ in range(6)}) > 1
+
+
+@pytest.mark.parametrize(
+    "option, match",
+    [
+        ({"blur": 1.5}, r"blur=1\.5 must be a number in \[0, 1\)"),
+        ({"ghost": -0.1}, "ghost=-0.1 must be"),
+        ({"shake": "0.01"}, "shake='0.01' must be a number"),
+        ({"flicker": 1.0}, "flicker=1.0 must be"),
+        ({"jpeg": (0, 50)}, r"jpeg=\(0, 50\) must be a quality range \[lo, hi\]"),
+        ({"jpeg": (90, 20)}, "1 <= lo <= hi <= 100"),
+        ({"jpeg": 50}, "jpeg=50 must be a quality range"),
+        ({"jpeg": (20.5, 90)}, "whole numbers"),
+    ],
+)
+def test_lens_bad_options_say_what_is_accepted(option: dict, match: str) -> None:
+    with pytest.raises(FoldlabError, match=match):
+        Augment(32, **option)

@@ -432,3 +432,34 @@ def test_datamodule_augment_takes_augment_options(tiny_dataset: Path) -> None:
         FoldDataModule(root=str(tiny_dataset), augment={"brightnes": 0.2})
     with pytest.raises(FoldlabError, match="augment='yes': expected true, false or a mapping"):
         FoldDataModule(root=str(tiny_dataset), augment="yes")
+
+
+def test_ghost_blends_each_training_frame_with_the_video_frame_before_it(tiny_dataset: Path) -> None:
+    """Motion blur (``ghost``) reads the real previous frame of the same demo and camera from the cache:
+    each image of the batch lies between its own frame and the one before, at one share per sequence; the
+    first frame of a video has none before it and is left as it is."""
+    import dataclasses
+
+    index = load_dataset(tiny_dataset, fps=10)
+    cache = FrameCache(index, 16)
+    plain = TimeContrastiveDataset(index, cache)
+    aug = Augment(16, brightness=0, contrast=0, saturation=0, hue=0, crop_scale=(1, 1), ghost=0.6)
+    ghosted = TimeContrastiveDataset(index, cache, aug)
+    ids = index.splits["train"]
+    sampler = MultiViewBatchSampler({d: index.demos[d].num_frames for d in ids}, 3, 3, 4, 1, seed=0)
+    spec = next(iter(sampler))
+    frames = np.asarray(spec.frames).copy()
+    frames[0, 0] = 0  # a video's first frame among them
+    spec = dataclasses.replace(spec, frames=frames)
+    now = plain[spec]["images"].view(3, 4, 3, 3, 16, 16)
+    before = plain[dataclasses.replace(spec, frames=np.maximum(frames - 1, 0))]["images"].view(now.shape)
+    out = ghosted[spec]["images"].view(now.shape)
+    torch.testing.assert_close(out[0, 0], now[0, 0])
+    top = (slice(None), slice(None), slice(None), slice(None), slice(0, 6))  # the grey level that moves
+    share = ((out - now)[top] / (before - now)[top]).flatten(3)  # (demo, step, camera, pixels)
+    share = torch.where((before - now)[top].flatten(3).abs() > 0.02, share, torch.nan)
+    for d in range(3):
+        for c in range(3):
+            s = share[d, :, c][~share[d, :, c].isnan()]
+            assert len(s) > 0 and float(s.min()) >= -1e-3 and float(s.max()) <= 0.6 + 1e-3
+            torch.testing.assert_close(s, s[:1].expand_as(s), atol=1e-3, rtol=0)  # one share per sequence

@@ -22,6 +22,16 @@ takes the sequence's mean colour, as more table would, rather than black), and `
 about its centre by a factor drawn in ``[lo, hi]``, as a camera mounted higher (< 1, the border filled the
 same way) or lower (> 1) would see it: the cloth, its folds and the arms at another size in pixels.
 
+Optional **lens effects** (off by default), what a real camera does to a frame that a renderer does not:
+``blur`` (defocus: a Gaussian of a sigma drawn per sequence), ``ghost`` (motion blur: the previous frame of
+the video blended in, a share drawn per sequence; the dataset gathers those frames only when it is on),
+``shake`` (a mount that vibrates: each frame moved by its own sub-pixel offset), ``flicker`` (auto exposure:
+each frame its own brightness factor) and ``jpeg`` (compression at a quality drawn per sequence). Each camera
+of a demo draws them apart from the others, so the cross-view positives of a triplet differ by exactly these
+effects and the embedding is taught to ignore them. Nothing in the loss asks that of an unaugmented run, yet
+each camera of a real recording has its own blur and compression, and an embedding that encodes them aligns
+demos by their camera rather than their task (README "Training", twentieth round).
+
 A **camera curriculum** (``camera_ramp``, ``camera_share``) gives the camera changes to only a share of the
 sequences, rising linearly over training: the network first learns time on the cameras as they are, then the
 invariance to other cameras, rather than both at once from step 0 (which learns the training look 2x slower,
@@ -34,6 +44,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import cv2
+import numpy as np
 import torch
 from torchvision import tv_tensors
 from torchvision.transforms import v2
@@ -112,8 +124,15 @@ class Augment:
             side (``RandomPerspective``'s ``distortion_scale``; 0: off).
         zoom: ``(lo, hi)``: a scale factor drawn per sequence in that range, about the image centre
             (``(1, 1)``, the default: off).
+        blur: the largest defocus sigma as a fraction of the side (a sequence draws its own in
+            ``[0, blur]``; 0: off).
+        ghost: the largest share of the previous video frame blended into each frame (a sequence draws its
+            own in ``[0, ghost]``; 0: off). Needs ``previous`` in :meth:`apply_groups`.
+        shake: the largest offset of a frame, as a fraction of the side, drawn per frame in x and y (0: off).
+        flicker: each frame's exposure factor drawn in ``[1 - flicker, 1 + flicker]`` (0: off).
+        jpeg: ``(lo, hi)``: JPEG compression at a quality drawn per sequence in that range (``None``: off).
         camera_share: the share of sequences (of demos with ``rot90: demo``) that get the camera changes
-            (perspective, zoom, rot90, gain, grayscale, noise); 1 (the default): all of them.
+            (perspective, zoom, rot90, gain, grayscale, noise and the lens effects); 1 (the default): all.
         camera_ramp: ``(start, end)`` training batches: the share is 0 before ``start`` and rises linearly
             to ``camera_share`` at ``end`` (``None``, the default: ``camera_share`` from the first batch).
     """
@@ -138,13 +157,30 @@ class Augment:
         noise: float = 0.0,
         perspective: float = 0.0,
         zoom: tuple[float, float] = (1.0, 1.0),
+        blur: float = 0.0,
+        ghost: float = 0.0,
+        shake: float = 0.0,
+        flicker: float = 0.0,
+        jpeg: tuple[int, int] | None = None,
         camera_share: float = 1.0,
         camera_ramp: tuple[int, int] | None = None,
     ) -> None:
         for name, value in (("gain", gain), ("grayscale", grayscale), ("noise", noise),
-                            ("perspective", perspective)):
-            if not 0.0 <= float(value) < 1.0:
+                            ("perspective", perspective), ("blur", blur), ("ghost", ghost), ("shake", shake),
+                            ("flicker", flicker)):
+            if not isinstance(value, (int, float)) or not 0.0 <= float(value) < 1.0:
                 raise FoldlabError(f"Augment: {name}={value!r} must be a number in [0, 1)")
+        self.blur, self.ghost = float(blur), float(ghost)
+        self.shake, self.flicker = float(shake), float(flicker)
+        if jpeg is not None:
+            q = tuple(jpeg) if isinstance(jpeg, (list, tuple)) else ()
+            if not (len(q) == 2 and all(isinstance(v, int) for v in q) and 1 <= q[0] <= q[1] <= 100):
+                raise FoldlabError(
+                    f"Augment: jpeg={jpeg!r} must be a quality range [lo, hi] of whole numbers with "
+                    "1 <= lo <= hi <= 100, e.g. [30, 90] (null: off)"
+                )
+            jpeg = (int(q[0]), int(q[1]))
+        self.jpeg: tuple[int, int] | None = jpeg
         if rot90 not in (False, True, "camera", "demo"):
             raise FoldlabError(f"Augment: rot90={rot90!r}; accepted: false, true (or 'camera'), 'demo'")
         self.rot90: str | None = "camera" if rot90 is True else rot90 or None
@@ -201,19 +237,70 @@ class Augment:
         self.erase_ratio = (rlo, rhi)
 
     def __call__(
-        self, images: torch.Tensor, turn: tuple[int, bool] | None = None, camera: bool = True
+        self,
+        images: torch.Tensor,
+        turn: tuple[int, bool] | None = None,
+        camera: bool = True,
+        previous: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Apply one random draw of the transform to all images of ``images`` (N, 3, H, W), then erasing;
         ``turn`` (quarter turns, mirrored) replaces the rot90 draw (one shared by a demo's cameras);
-        ``camera=False`` leaves out the camera changes (the curriculum's unchanged share)."""
-        out = self.transform(images)
+        ``camera=False`` leaves out the camera changes (the curriculum's unchanged share); ``previous``
+        (N, 3, H, W): the video frame before each image, for ``ghost``."""
+        # The lens acts on the light before anything else the camera does (white balance, noise, framing).
+        out = self._optics(images, previous) if camera and self._has_optics else images
+        out = self.transform(out)
         out = (self._camera(out, turn) if camera else out).clamp_(0.0, 1.0)
+        if camera and self.jpeg is not None:
+            out = self._compress(out)
         return self._erase(out) if self.erase > 0 else out
+
+    @property
+    def _has_optics(self) -> bool:
+        return bool(self.blur or self.ghost or self.shake or self.flicker)
 
     @property
     def _has_camera(self) -> bool:
         return bool(self.rot90 or self.gain or self.grayscale or self.noise or self.perspective
-                    or self.zoom != (1.0, 1.0))
+                    or self.zoom != (1.0, 1.0) or self._has_optics or self.jpeg is not None)
+
+    def _optics(self, images: torch.Tensor, previous: torch.Tensor | None) -> torch.Tensor:
+        """Motion blur, defocus (one draw per sequence), then each frame's own shake and exposure."""
+        n, _, h, w = images.shape
+        if self.ghost:
+            if previous is None:
+                raise FoldlabError("Augment: ghost needs the previous frames: apply_groups(previous=...)")
+            keep = float(torch.rand(())) * self.ghost
+            images = torch.lerp(images, previous.to(images.dtype), keep)
+        if self.blur:
+            sigma = float(torch.rand(())) * self.blur * min(h, w)
+            if sigma >= 0.2:  # below it a 3-tap kernel is the identity to within 1e-3
+                k = 2 * math.ceil(3.0 * sigma) + 1
+                images = v2.functional.gaussian_blur(images, [k, k], [sigma, sigma])
+        if self.shake:
+            # One affine grid for all frames: a sub-pixel offset of its own per frame, the border repeated
+            # (the scene goes on past the frame), in normalised coordinates (2 = the side).
+            theta = torch.zeros(n, 2, 3, dtype=images.dtype)
+            theta[:, 0, 0] = theta[:, 1, 1] = 1.0
+            theta[:, :, 2] = (torch.rand(n, 2, dtype=images.dtype) * 2.0 - 1.0) * (2.0 * self.shake)
+            grid = torch.nn.functional.affine_grid(theta, list(images.shape), align_corners=False)
+            images = torch.nn.functional.grid_sample(images, grid, mode="bilinear", padding_mode="border",
+                                                     align_corners=False)
+        if self.flicker:
+            factor = 1.0 + (torch.rand(n, 1, 1, 1, dtype=images.dtype) * 2.0 - 1.0) * self.flicker
+            images = images * factor
+        return images
+
+    def _compress(self, images: torch.Tensor) -> torch.Tensor:
+        """JPEG at one quality for the sequence, as a camera's encoder writes it (8-bit, then decoded)."""
+        lo, hi = self.jpeg
+        quality = int(torch.randint(lo, hi + 1, ()))
+        # OpenCV's codec (torchvision's is deprecated); it reads BGR, so the channels are flipped for it.
+        pixels = (images * 255.0).round_().to(torch.uint8).flip(1).permute(0, 2, 3, 1).numpy()
+        params = [cv2.IMWRITE_JPEG_QUALITY, quality]
+        decoded = np.stack([cv2.imdecode(cv2.imencode(".jpg", img, params)[1], cv2.IMREAD_COLOR)
+                            for img in pixels])
+        return torch.from_numpy(decoded).permute(0, 3, 1, 2).flip(1).to(images.dtype).div_(255.0)
 
     def camera_share_at(self, step: int) -> float:
         """The share of sequences that get the camera changes at training batch ``step``."""
@@ -278,10 +365,12 @@ class Augment:
         seed: int,
         scenes: torch.Tensor | None = None,
         step: int = 0,
+        previous: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Augment ``images`` (B, 3, H, W) with one parameter draw per distinct value of ``groups`` (B,);
         with ``rot90: demo``, one turn per distinct value of ``scenes`` (B,: the demo of each image).
-        ``step`` (the training batch) sets the curriculum's share of sequences with camera changes.
+        ``step`` (the training batch) sets the curriculum's share of sequences with camera changes;
+        ``previous`` (B, 3, H, W) holds the video frame before each image (``ghost`` needs it).
 
         Draws come from ``seed`` (the global torch RNG is saved and restored around them), so a batch is
         reproducible and training's own randomness is not disturbed.
@@ -300,7 +389,7 @@ class Augment:
                 key = int(scenes[sel[0]]) if per_demo else int(g)
                 camera = changed.setdefault(key, bool(torch.rand(()) < share)) if curriculum else True
                 turn = turns.setdefault(key, self._draw_turn()) if per_demo and camera else None
-                out[sel] = self(images[sel], turn, camera)
+                out[sel] = self(images[sel], turn, camera, None if previous is None else previous[sel])
         return out
 
     def __repr__(self) -> str:
@@ -308,7 +397,9 @@ class Augment:
         camera = ", ".join(
             f"{k}={v}" for k, v in (("rot90", self.rot90), ("gain", self.gain), ("grayscale", self.grayscale),
                                      ("noise", self.noise), ("perspective", self.perspective),
-                                     ("zoom", self.zoom if self.zoom != (1.0, 1.0) else None)) if v
+                                     ("zoom", self.zoom if self.zoom != (1.0, 1.0) else None),
+                                     ("blur", self.blur), ("ghost", self.ghost), ("shake", self.shake),
+                                     ("flicker", self.flicker), ("jpeg", self.jpeg)) if v
         )
         if camera and (self.camera_ramp is not None or self.camera_share < 1.0):
             camera += f", camera_share={self.camera_share}, camera_ramp={self.camera_ramp}"

@@ -212,8 +212,8 @@ class TimeContrastiveDataset(Dataset):
         self.cache = cache
         self.augment = augment
 
-    def __getitem__(self, spec: BatchSpec) -> dict[str, torch.Tensor]:
-        frames = np.asarray(spec.frames, dtype=np.int64)
+    def _images(self, spec: BatchSpec, frames: np.ndarray) -> torch.Tensor:
+        """The (demo, step, camera) images of ``frames`` (n_demos, n_steps) as (B, 3, S, S) floats."""
         n_demos, n_steps = frames.shape
         n_cams = len(self.index.cameras)
         size = self.cache.size
@@ -225,7 +225,13 @@ class TimeContrastiveDataset(Dataset):
         # stalls when the loader shares cores with the training step.
         flat = np.empty((n_demos, n_steps, n_cams, 3, size, size), np.float32)
         np.multiply(pixels.transpose(0, 2, 1, 5, 3, 4), np.float32(1.0 / 255.0), out=flat, casting="unsafe")
-        images = torch.from_numpy(flat.reshape(-1, 3, size, size))
+        return torch.from_numpy(flat.reshape(-1, 3, size, size))
+
+    def __getitem__(self, spec: BatchSpec) -> dict[str, torch.Tensor]:
+        frames = np.asarray(spec.frames, dtype=np.int64)
+        n_demos, n_steps = frames.shape
+        n_cams = len(self.index.cameras)
+        images = self._images(spec, frames)
         shape = (n_demos, n_steps, n_cams)
         demo = np.array([self.index.demo_number(d) for d in spec.demos], dtype=np.int64)
         fps = np.array([self.index.demos[d].fps for d in spec.demos], dtype=np.float64)
@@ -245,8 +251,11 @@ class TimeContrastiveDataset(Dataset):
         if self.augment is not None:
             # Group = batch slot of the demo x camera, so each sequence keeps one set of parameters.
             slot = torch.arange(n_demos)[:, None, None].expand(shape).reshape(-1)
+            # The frame before each one (the first repeats itself), only when motion blur needs it.
+            previous = self._images(spec, np.maximum(frames - 1, 0)) if self.augment.ghost else None
             batch["images"] = self.augment.apply_groups(
-                images, slot * n_cams + batch["camera"], spec.seed, scenes=slot, step=spec.step
+                images, slot * n_cams + batch["camera"], spec.seed, scenes=slot, step=spec.step,
+                previous=previous,
             )
         return batch
 
