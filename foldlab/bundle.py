@@ -257,6 +257,7 @@ class Bundle:
             cameras=opts["cameras"],
             coordinate=coordinates,
             band=opts.get("band", "mad"),  # a bundle written before the calibrated band: the band it had
+            smooth=int(opts.get("smooth", 1)),  # before the option: none
         )
 
 

@@ -124,6 +124,7 @@ def export_session(session: Any, out: str | Path, fmt: str = "onnx") -> Path:
                 "cameras": _jsonable(options.cameras),
                 "coordinate": estimator.coordinate,
                 "band": estimator.band,
+                "smooth": estimator.smooth,
             },
             "source": {"checkpoint": info.checkpoint, "sha256": info.sha256, "global_step": info.global_step},
             "files": {name: file_sha256(tmp / name) for name in (model_file, EXPERTS_FILE)},

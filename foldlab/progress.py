@@ -14,6 +14,10 @@
 4. the **fusion** (any ``FUSIONS`` entry; the paper's ``paper`` by default) combines the candidates;
 5. the **band** (``mad`` or ``calibrated``, :mod:`foldlab.fusion.band`) says how sure each frame's value is.
 
+With ``smooth`` = w > 1, every embedding sequence (the experts' and each demo's) is first replaced by its
+trailing mean over the last w frames (fewer at the start): causal, so a stream answers as the whole demo
+does, and the experts and the demo lag alike, so the match does not shift.
+
 Two readouts of a whole demo (``mode``):
 
 * ``path`` (default for ``score``): one offline alignment of the whole demo; frame t's progress comes
@@ -30,6 +34,7 @@ accepted as a single-camera demo (and an (M, d) array as a single-camera expert)
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -44,7 +49,7 @@ from foldlab.fusion.cameras import CameraFusion, build_camera_fusion
 from foldlab.fusion.experts import ExpertFusion, Fused
 from foldlab.registry import ALIGNERS, FUSIONS
 
-__all__ = ["COORDINATES", "ProgressDetails", "ProgressEstimator", "ProgressStream"]
+__all__ = ["COORDINATES", "ProgressDetails", "ProgressEstimator", "ProgressStream", "trailing_mean"]
 
 Mode = Literal["path", "causal"]
 
@@ -87,6 +92,24 @@ def _check_finite(a: np.ndarray, name: str) -> None:
         )
 
 
+def trailing_mean(x: np.ndarray, window: int) -> np.ndarray:
+    """(V, T, d) -> (V, T, d): frame t replaced by the mean of frames max(0, t - window + 1) .. t."""
+    if window == 1:
+        return x
+    c = np.cumsum(x, axis=1)
+    c[:, window:] = c[:, window:] - c[:, :-window].copy()
+    counts = np.minimum(np.arange(1, x.shape[1] + 1), window)
+    return c / counts[None, :, None]
+
+
+def _check_window(smooth: Any) -> int:
+    if isinstance(smooth, bool) or not isinstance(smooth, (int, np.integer)) or smooth < 1:
+        raise FoldlabError(
+            f"smooth: {smooth!r} is not a window; give a whole number of frames >= 1 (1 = none)"
+        )
+    return int(smooth)
+
+
 class ProgressEstimator:
     """Per-frame task progress of a demo, from its embeddings and a few experts' embeddings.
 
@@ -105,6 +128,8 @@ class ProgressEstimator:
             others, the band covers its own coordinate on a ``band_level`` share of its frames; label-free,
             needs 2 experts) or ``mad`` (``z`` times that spread); ``None`` (default): calibrated with 2
             experts or more, else mad.
+        smooth: frames of the trailing mean over every embedding sequence before it is aligned (1, the
+            default: none; see the module docstring).
     """
 
     def __init__(
@@ -117,7 +142,9 @@ class ProgressEstimator:
         mode: Mode = "path",
         band_level: float = BAND_LEVEL,
         band: str | None = None,
+        smooth: int = 1,
     ) -> None:
+        self.smooth = _check_window(smooth)
         band_z(band_level)  # a bad level fails here, not at the first frame
         self.band_level = float(band_level)
         if band is not None and band not in BANDS:
@@ -135,8 +162,8 @@ class ProgressEstimator:
         self.mode = mode
         self.experts = self._check_experts(experts)
         self.n_cameras, _, self.dim = self.experts[0].shape
-        # channels[k][e]: expert e's k-th channel, (M_e, d')
-        per_expert = [self.cameras.channels(e) for e in self.experts]
+        # channels[k][e]: expert e's k-th channel, (M_e, d'), of the smoothed embeddings
+        per_expert = [self.cameras.channels(trailing_mean(e, self.smooth)) for e in self.experts]
         self.n_channels = per_expert[0].shape[0]
         self.channels = [[np.ascontiguousarray(pe[k]) for pe in per_expert] for k in range(self.n_channels)]
         self.candidates = [(e, k) for k in range(self.n_channels) for e in range(len(self.experts))]
@@ -247,7 +274,6 @@ class ProgressEstimator:
         if mode not in ("path", "causal"):
             raise FoldlabError(f"mode: {mode!r} is not supported; choose 'path' or 'causal'")
         x = self._check_demo(demo)
-        chans = self.cameras.channels(x)
         t = x.shape[1]
         c = len(self.candidates)
         index = np.empty((c, t))
@@ -255,9 +281,9 @@ class ProgressEstimator:
         if mode == "causal":
             stream = self.stream()
             for i in range(t):
-                idx, cst = stream._step_channels(chans[:, i, :])
-                index[:, i], cost[:, i] = idx, cst
+                index[:, i], cost[:, i] = stream._step_frame(x[:, i, :])
         else:
+            chans = self.cameras.channels(trailing_mean(x, self.smooth))
             ne = len(self.experts)
             for k in range(self.n_channels):
                 rows = _align_many(self.aligner, [chans[k]], self.channels[k])[0]
@@ -305,6 +331,7 @@ class ProgressEstimator:
                     mode=mode,
                     band_level=self.band_level,
                     band="mad",
+                    smooth=self.smooth,
                 )
                 # each channel's own coordinates, not channel 0's
                 sub.coordinates = [[chan[i] for i in others] for chan in self.coordinates]
@@ -327,7 +354,7 @@ class ProgressEstimator:
             f"ProgressEstimator({len(self.experts)} experts, aligner={self.aligner!r}, "
             f"fusion={self.fusion!r}, "
             f"cameras={self.cameras.name!r}, coordinate={self.coordinate!r}, mode={self.mode!r}, "
-            f"band={self.band!r})"
+            f"band={self.band!r}, smooth={self.smooth})"
         )
 
 
@@ -341,6 +368,7 @@ class ProgressStream:
         #: the details of the last update (C candidates x 1 frame)
         self.last: ProgressDetails | None = None
         self._cut_before = 0  # cut frames of the demos before the last reset
+        self._recent: deque[np.ndarray] = deque(maxlen=estimator.smooth)  # the trailing mean's frames
 
     @property
     def cut_frames(self) -> int:
@@ -355,10 +383,16 @@ class ProgressStream:
         self._cut_before = self.cut_frames
         for o in self._online:
             o.reset()
+        self._recent.clear()
         self.t = 0
         self.last = None
 
-    def _step_channels(self, chans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _step_frame(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One checked (V, d) frame: its trailing mean's channels, one step of every channel's aligner."""
+        self._recent.append(frame)
+        if len(self._recent) > 1:
+            frame = np.mean(self._recent, axis=0)
+        chans = self.estimator.cameras.channels(frame[:, None, :])[:, 0, :]
         idx, cost = zip(*(o.step(chans[k]) for k, o in enumerate(self._online)), strict=True)
         self.t += 1
         return np.concatenate(idx).astype(np.float64), np.concatenate(cost)
@@ -374,7 +408,7 @@ class ProgressStream:
                 f"frame {self.t}: embedding of shape {a.shape}; expected ({est.n_cameras}, {est.dim})"
             )
         _check_finite(a, f"frame {self.t}")
-        idx, cost = self._step_channels(est.cameras.channels(a[:, None, :].astype(np.float64))[:, 0, :])
+        idx, cost = self._step_frame(a.astype(np.float64))
         self.last = est._fuse(idx[:, None], cost[:, None], "causal")
         return float(self.last.progress[0])
 

@@ -69,7 +69,8 @@ class ScoringOptions:
     keeps the aligner's own (or its spec's) value.
     cameras: multi-camera fusion (``mean``, ``concat``, ``per_camera``); coordinate: the expert progress
     coordinate; band: the confidence band (``calibrated``, ``mad``, or None: calibrated given 2 experts;
-    :mod:`foldlab.fusion.band`).
+    :mod:`foldlab.fusion.band`); smooth: the trailing mean's window over the embeddings, in frames (1: none;
+    :mod:`foldlab.progress`).
     """
 
     error: ClassVar[type[FoldlabError]] = SessionError
@@ -82,6 +83,7 @@ class ScoringOptions:
     cameras: str = "per_camera"  # each camera aligned on its own: beat mean on both sets (README "Training")
     coordinate: str = "arc_length"  # label-free; beat the paper's time on 7 checkpoints (README "Training")
     band: str | None = None
+    smooth: int = 1
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> Any:
@@ -304,6 +306,7 @@ def build_estimator(
         cameras=options.cameras,
         coordinate=coordinate,
         band=options.band,
+        smooth=options.smooth,
     )
 
 
@@ -405,7 +408,7 @@ def _bundle_session(path: str | Path, camera_names: Sequence[str] | None, stream
     picked = select_cameras(bundle.cameras, camera_names, streams)
     opts = bundle.options
     options = ScoringOptions(aligner=opts["aligner"], fusion=opts["fusion"], cameras=opts["cameras"],
-                             coordinate="bundle")
+                             coordinate="bundle", smooth=int(opts.get("smooth", 1)))
     experts = [e[picked] for e in bundle.experts]
     return Session(options, bundle.embedder, None, [], bundle.estimator(picked),
                    [bundle.cameras[i] for i in picked], experts)

@@ -203,3 +203,22 @@ def test_a_guided_model_goes_through_the_same_door(data: Path, tmp_path: Path) -
         want = session.estimator.score(emb, mode=mode)
         assert np.abs(estimator.score(emb, mode=mode) - want).max() < 1e-6, mode
     assert isinstance(session.estimator.aligner.online([emb[0]]), GuidedDTWOnline)
+
+
+def test_a_smoothed_session_exports_its_window(data: Path, tmp_path: Path) -> None:
+    """``smooth`` is part of what a bundle answers: the bundle's estimator and session smooth as the
+    session did, so the exported progress is the session's (not the unsmoothed one)."""
+    from foldlab.export import export_session
+    from foldlab.session import open_session
+
+    ckpt = train_tiny_checkpoint(data, tmp_path / "run")
+    session = open_session(ckpt, data=data, options={"smooth": 4})
+    assert session.estimator.smooth == 4
+    bundle_dir = export_session(session, tmp_path / "bundle")
+    assert open_bundle(bundle_dir).estimator().smooth == 4
+    on_bundle = open_session(bundle_dir)
+    assert on_bundle.estimator.smooth == 4
+    emb = session.embedder.embed_demo(session.index.split("test")[0])
+    for mode in ("path", "causal"):
+        want = session.estimator.score(emb, mode=mode)
+        assert np.abs(on_bundle.estimator.score(emb, mode=mode) - want).max() < 1e-6, mode

@@ -54,16 +54,40 @@ def test_progress_tracks_the_true_progress(setup, cameras, mode):
     np.testing.assert_array_equal(details.progress, p)
 
 
+@pytest.mark.parametrize("smooth", [1, 4])
 @pytest.mark.parametrize("cameras", ["mean", "per_camera"])
-def test_stream_equals_the_causal_score(setup, cameras):
+def test_stream_equals_the_causal_score(setup, cameras, smooth):
     experts, demo, _ = setup
-    est = ProgressEstimator(experts, aligner={"name": "progress_dtw", "max_step": 3}, cameras=cameras)
+    est = ProgressEstimator(
+        experts, aligner={"name": "progress_dtw", "max_step": 3}, cameras=cameras, smooth=smooth
+    )
     stream = est.stream()
     streamed = [stream.update(demo[:, t]) for t in range(demo.shape[1])]
     np.testing.assert_array_equal(streamed, est.score(demo, mode="causal"))
     assert stream.t == demo.shape[1] and stream.last is not None
     stream.reset()
     assert stream.update(demo[:, 0]) == streamed[0]
+
+
+def test_smooth_aligns_the_trailing_means_of_the_experts_and_the_demo(setup):
+    experts, demo, truth = setup
+    w = 5
+    smoothed = ProgressEstimator(experts, coordinate="arc_length", smooth=w)
+    # by hand: every sequence's frame t replaced by the mean of its frames t-4 .. t (fewer at the start)
+    def trail(x):
+        return np.stack([x[:, max(0, t - w + 1): t + 1].mean(axis=1) for t in range(x.shape[1])], axis=1)
+    by_hand = ProgressEstimator([trail(e) for e in experts], coordinate="arc_length")
+    np.testing.assert_allclose(smoothed.score(demo), by_hand.score(trail(demo)), atol=1e-9)
+    plain = ProgressEstimator(experts, coordinate="arc_length")
+    assert not np.allclose(smoothed.score(demo), plain.score(demo))
+    # the experts and the demo lag alike: the progress read does not lag the truth
+    assert np.abs(smoothed.score(demo) - truth).mean() < 0.05
+
+
+@pytest.mark.parametrize("bad", [0, -2, 2.5, True, "3"])
+def test_a_bad_smoothing_window_is_named(setup, bad):
+    with pytest.raises(FoldlabError, match="smooth: .* whole number of frames >= 1"):
+        ProgressEstimator(setup[0], smooth=bad)
 
 
 def test_fold_then_unfold_falls_with_the_papers_aligner_only(setup):

@@ -177,6 +177,13 @@ def add_scoring_options(parser: argparse.ArgumentParser) -> None:
         "scored against the others is covered on 90%% of its frames; the default with 2 experts or more) or "
         "mad (1.645 x the experts' scaled MAD)",
     )
+    g.add_argument(
+        "--smooth",
+        type=int,
+        metavar="W",
+        help="average every embedding over its last W frames before aligning (the experts' and the demo's "
+        "alike; causal, so a stream answers the same; default: the run's, else 1, none)",
+    )
 
 
 def session_from_args(args: argparse.Namespace, streams: int | None = None) -> Any:
@@ -232,6 +239,7 @@ def options_from_args(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
         "cameras": args.camera_fusion,
         "coordinate": args.coordinate,
         "band": args.band,
+        "smooth": args.smooth,
     }
     return {**{k: v for k, v in given.items() if v is not None}, **extra}
 
