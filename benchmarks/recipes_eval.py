@@ -98,9 +98,10 @@ def _figures_from_metrics(metrics: dict[str, Any]) -> dict[str, float]:
     return values
 
 
-def _score(trial_dir: Path, ckpt: Path, data: Path, out: Path, cameras: str | None) -> dict[str, float]:
-    """The test split of ``data`` scored with the trial's own ``evaluate_args`` (``cameras`` replacing its
-    multi-camera fusion), no plots or probes; cached in ``out/figures.json``."""
+def _score(trial_dir: Path, ckpt: Path, data: Path, out: Path,
+           overrides: dict[str, Any] | None = None) -> dict[str, float]:
+    """The test split of ``data`` scored with the trial's own ``evaluate_args`` (``overrides``, scoring
+    options such as ``cameras``, replacing its own), no plots or probes; cached in ``out/figures.json``."""
     cached = out / "figures.json"
     if cached.is_file():
         return json.loads(cached.read_text())
@@ -109,9 +110,7 @@ def _score(trial_dir: Path, ckpt: Path, data: Path, out: Path, cameras: str | No
 
     config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
     opts = dict(config.get("evaluate_args") or {})
-    opts.update(plots=False, probe_demos=0, progress_bar=False)
-    if cameras:
-        opts["cameras"] = cameras
+    opts.update(plots=False, probe_demos=0, progress_bar=False, **(overrides or {}))
     metrics = evaluate_checkpoint(ckpt, data, out, options=EvalOptions.from_mapping(opts), trust=True)
     figures = _figures_from_metrics(metrics)
     cached.write_text(json.dumps(figures, indent=1))
@@ -121,7 +120,7 @@ def _score(trial_dir: Path, ckpt: Path, data: Path, out: Path, cameras: str | No
 def _shifted(trial_dir: Path, ckpt: Path, data: Path, cameras: str | None = None) -> dict[str, float]:
     """:func:`_score` on the shifted set, with :func:`_view_metrics` on its val split."""
     out = trial_dir / ("shifted_eval" if not cameras else f"shifted_eval_{cameras}")
-    figures = _score(trial_dir, ckpt, data, out, cameras)
+    figures = _score(trial_dir, ckpt, data, out, {"cameras": cameras} if cameras else None)
     if "val/single_view_order" not in figures:  # scored now, or cached before the metric's parts existed
         config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
         figures.update(_view_metrics(ckpt, config, data))
@@ -183,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
         if ckpt and args.camera_fusion:  # the sweep scored the test split with the trial's own fusion
             config = yaml.safe_load((trial_dir / "sweep_trial.yaml").read_text())
             rescored = _score(trial_dir, ckpt, Path(config["data"]["root"]),
-                              trial_dir / f"evaluation_test_{args.camera_fusion}", args.camera_fusion)
+                              trial_dir / f"evaluation_test_{args.camera_fusion}",
+                              {"cameras": args.camera_fusion})
             t["in"].update(rescored)
         if ckpt:
             t["in"].update({k: v for k, v in _in_distribution_views(trial_dir, ckpt).items()

@@ -6,8 +6,8 @@ the embeddings or the progress changed on the way ("Training", sixteenth round).
     python benchmarks/scoring_variants.py CKPT --data DIR --variant anchor:5 --out OUT     # and centre
 
 Variants:
-- ``smooth:K``: each camera's embeddings averaged over the last K frames (causal, so a stream could do the
-  same) and normalised again (each half of a guided model's on its own), the experts' alike.
+- ``smooth:K``: each camera's embeddings averaged over the last K frames (causal, as ``foldlab evaluate
+  --smooth K`` does) and normalised again (each half of a guided model's on its own), the experts' alike.
 - ``hold:RATE``: progress held at its last value while the off-track alarm, calibrated on val for the
   false-alarm RATE, is raised (an evidence gate: no progress claimed from what no normal demo looks like).
 - ``anchor:K``: each camera's embeddings less the mean of its first K frames (causal: a stream knows its
@@ -32,15 +32,13 @@ from foldlab.alarm import session_alarm
 from foldlab.cli import main as foldlab_main
 from foldlab.embed import Embedder
 from foldlab.evaluate import harness
+from foldlab.progress import trailing_mean
 
 
 def smoothed(emb: np.ndarray, k: int, halves: int) -> np.ndarray:
-    """(V, T, d) embeddings averaged over the last ``k`` frames, each of ``halves`` parts unit-norm."""
-    c = np.cumsum(np.concatenate([np.zeros_like(emb[:, :1]), emb], 1), 1, dtype=np.float64)
-    hi = np.arange(1, emb.shape[1] + 1)
-    lo = np.maximum(0, hi - k)
-    mean = (c[:, hi] - c[:, lo]) / (hi - lo)[None, :, None]
-    parts = np.split(mean, halves, axis=-1)
+    """(V, T, d) embeddings averaged over the last ``k`` frames (``foldlab evaluate --smooth K``'s mean),
+    each of ``halves`` parts made unit-norm again (what ``--smooth`` does not do)."""
+    parts = np.split(trailing_mean(emb.astype(np.float64), k), halves, axis=-1)
     return np.concatenate([p / np.linalg.norm(p, axis=-1, keepdims=True).clip(1e-12) for p in parts], -1)
 
 
