@@ -8,11 +8,11 @@ For every finished trial, its best checkpoint scores the test split of its own d
 ``evaluate_args`` and each ``--options`` mapping (scoring options, ``foldlab evaluate``'s: ``smooth``,
 ``aligner``, ``cameras``, ``coordinate``, ...) in their place (no plots or probes; the embeddings come from
 the embedder's cache after the first). Prints one table per ``--group`` value (the sweep parameter that
-names a look or recipe): each figure's mean over the seeds with every seed's value beside it (in trial
-order, so the columns pair by seed), and writes ``options.md`` and ``options.json`` into ``--out`` (default:
-the sweep's folder). Each score is cached under ``<trial>/options_eval/<options>/``: a rerun after more
-trials finish scores only the new ones. progress.csv is read only to score. Prints the CPU model; no timing
-is measured.
+names a look or recipe): each figure's mean over the seeds with every seed's value beside it (ordered by
+the trials' other parameters, the seed, so the columns pair by seed), and writes ``options.md`` and
+``options.json`` into ``--out`` (default: the sweep's folder). Each score is cached under
+``<trial>/options_eval/<options>/``: a rerun after more trials finish scores only the new ones.
+progress.csv is read only to score. Prints the CPU model; no timing is measured.
 """
 
 from __future__ import annotations
@@ -86,10 +86,13 @@ def main(argv: list[str] | None = None) -> int:
         }
         print(f"trial {t['number']} {t['params']}: scored", flush=True)
     groups: dict[str, list[dict[str, Any]]] = {}
-    for t in sorted(trials, key=lambda t: t["number"]):
+    def order(t: dict[str, Any]) -> tuple[str, int]:  # by the other parameters (the seed), so columns pair
+        return str(sorted((k, str(v)) for k, v in t["params"].items() if k != args.group)), t["number"]
+
+    for t in sorted(trials, key=order):
         groups.setdefault(str(t["params"].get(args.group, "-")), []).append(t)
     lines = [f"Evaluation options on `{args.sweep}`'s checkpoints: mean over the trials (each trial's value, "
-             f"in trial order). CPU: {_cpu()}.", ""]
+             f"ordered by the other parameters). CPU: {_cpu()}.", ""]
     table: dict[str, Any] = {}
     for group, members in groups.items():
         lines += [f"{args.group} = {group}, trials {', '.join(str(t['number']) for t in members)}", "",
