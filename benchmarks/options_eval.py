@@ -71,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     option_sets = [_parse_options(o) for o in args.options]
     names = [_slug(o) for o in option_sets]
-    print(f"CPU: {_cpu()}")
+    cpu = _cpu()
+    print(f"CPU: {cpu}")
     trials = _trials(args.sweep)
     if not trials:
         print(f"{args.sweep}: no finished trial yet", file=sys.stderr)
@@ -85,14 +86,14 @@ def main(argv: list[str] | None = None) -> int:
             for name, opts in zip(names, option_sets, strict=True)
         }
         print(f"trial {t['number']} {t['params']}: scored", flush=True)
-    groups: dict[str, list[dict[str, Any]]] = {}
     def order(t: dict[str, Any]) -> tuple[str, int]:  # by the other parameters (the seed), so columns pair
         return str(sorted((k, str(v)) for k, v in t["params"].items() if k != args.group)), t["number"]
 
+    groups: dict[str, list[dict[str, Any]]] = {}
     for t in sorted(trials, key=order):
         groups.setdefault(str(t["params"].get(args.group, "-")), []).append(t)
     lines = [f"Evaluation options on `{args.sweep}`'s checkpoints: mean over the trials (each trial's value, "
-             f"ordered by the other parameters). CPU: {_cpu()}.", ""]
+             f"ordered by the other parameters). CPU: {cpu}.", ""]
     table: dict[str, Any] = {}
     for group, members in groups.items():
         lines += [f"{args.group} = {group}, trials {', '.join(str(t['number']) for t in members)}", "",
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "options.md").write_text(text)
     (out_dir / "options.json").write_text(json.dumps(
-        {"cpu": _cpu(), "options": dict(zip(names, option_sets, strict=True)), "figures": table}, indent=1))
+        {"cpu": cpu, "options": dict(zip(names, option_sets, strict=True)), "figures": table}, indent=1))
     return 0
 
 

@@ -407,8 +407,9 @@ def _bundle_session(path: str | Path, camera_names: Sequence[str] | None, stream
     bundle = open_bundle(path)
     picked = select_cameras(bundle.cameras, camera_names, streams)
     opts = bundle.options
+    estimator = bundle.estimator(picked)
     options = ScoringOptions(aligner=opts["aligner"], fusion=opts["fusion"], cameras=opts["cameras"],
-                             coordinate="bundle", smooth=int(opts.get("smooth", 1)))
+                             coordinate="bundle", smooth=estimator.smooth)
     experts = [e[picked] for e in bundle.experts]
-    return Session(options, bundle.embedder, None, [], bundle.estimator(picked),
-                   [bundle.cameras[i] for i in picked], experts)
+    return Session(options, bundle.embedder, None, [], estimator, [bundle.cameras[i] for i in picked],
+                   experts)
